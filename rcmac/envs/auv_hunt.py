@@ -1,0 +1,414 @@
+"""``AUVHuntEnv``: the batched 3-D multi-AUV hunting game as a TorchRL ``EnvBase``.
+
+One instance simulates ``num_envs`` independent games as tensors on one device.
+Physics, rules, rewards and observations live in pure tensor modules
+(:mod:`~rcmac.envs.physics`, :mod:`~rcmac.envs.rules`, :mod:`~rcmac.envs.rewards`,
+:mod:`~rcmac.envs.observations`); this class only holds the state and speaks
+TorchRL.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from rcmac.envs.observations import Observer, evader_obs_dim, hunter_obs_dim, state_dim
+from rcmac.envs.params import GameParams, RewardParams
+from rcmac.envs.physics import ETA_DIM, PSI, U, W, heading_towards, kinematics_step
+from rcmac.envs.rewards import RewardFunction
+from rcmac.envs.rules import (
+    Outcome,
+    capture_flags,
+    decide_outcome,
+    hunter_collisions,
+    step_geometry,
+)
+from rcmac.envs.scenarios import Scenario, get_scenario
+
+GROUPS = ("hunters", "evader")
+_GAME_FIELDS = {f.name for f in dataclasses.fields(GameParams)}
+_SCENARIO_FIELDS = {f.name for f in dataclasses.fields(Scenario)} - {"name", "n_hunters"}
+_REWARD_FIELDS = {f.name for f in dataclasses.fields(RewardParams)}
+
+
+def _as_dataclass(cls, value, what: str):
+    if value is None:
+        return cls()
+    if isinstance(value, cls):
+        return value
+    if isinstance(value, Mapping):
+        fields = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(value) - fields
+        if unknown:
+            raise ValueError(
+                f"unknown {what} parameter(s) {sorted(unknown)}; allowed: {sorted(fields)}"
+            )
+        return cls(**value)
+    raise TypeError(f"{what} must be a {cls.__name__} or a mapping, got {type(value).__name__}")
+
+
+class AUVHuntEnv(EnvBase):
+    """Hunters chase one evader in a 3-D box (the paper's game, SPEC section 2).
+
+    Args:
+        scenario: ``"A"``, ``"B"``, ``"C"``, ``"random"`` or a :class:`Scenario`.
+        num_envs: number of games simulated at once (the env's batch size).
+        device: torch device of every tensor.
+        n_hunters: number of hunters, only for ``scenario="random"``.
+        game: :class:`GameParams` or a mapping of its fields.
+        reward: :class:`RewardParams` or a mapping of its fields.
+        seed: optional seed for the env's own generator (start jitter, random starts).
+        **overrides: any field of :class:`GameParams` (e.g. ``max_steps=200``,
+            ``capture_rule="contact"``) or of :class:`Scenario` (e.g. ``start_jitter=5``).
+
+    Keys (``G`` in ``"hunters"``, ``"evader"``):
+        ``(G, "observation")``, ``(G, "eta")`` (physical state x, y, z, psi, u, w, r),
+        ``(G, "action")`` in [-1, 1]^3, ``(G, "reward")``, ``(G, "done")``,
+        ``(G, "terminated")``; root ``"state"``, ``"done"``, ``"terminated"``,
+        ``"truncated"``, and the info keys ``"outcome"`` (:class:`Outcome` codes),
+        ``"nearest_distance"``, ``"capture_centroid"``, ``"capture_ring"``,
+        ``"capture_contact"``, ``"step_count"``.
+    """
+
+    _supports_set_state = True
+    batch_locked = True
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "A",
+        num_envs: int = 1,
+        device: str | torch.device = "cpu",
+        *,
+        n_hunters: int | None = None,
+        game: GameParams | Mapping[str, Any] | None = None,
+        reward: RewardParams | Mapping[str, Any] | None = None,
+        seed: int | None = None,
+        **overrides,
+    ):
+        if int(num_envs) < 1:
+            raise ValueError(f"num_envs={num_envs}: must be >= 1")
+        game_over = {k: v for k, v in overrides.items() if k in _GAME_FIELDS}
+        scen_over = {k: v for k, v in overrides.items() if k in _SCENARIO_FIELDS}
+        unknown = set(overrides) - set(game_over) - set(scen_over)
+        if unknown:
+            raise TypeError(
+                f"AUVHuntEnv got unknown parameter(s) {sorted(unknown)}; game parameters: "
+                f"{sorted(_GAME_FIELDS)}; scenario parameters: {sorted(_SCENARIO_FIELDS)}"
+            )
+        game = _as_dataclass(GameParams, game, "game")
+        if game_over:
+            game = dataclasses.replace(game, **game_over)
+        if isinstance(scenario, Scenario):
+            scen = dataclasses.replace(scenario, **scen_over) if scen_over else scenario
+            if n_hunters is not None and n_hunters != scen.n_hunters:
+                raise ValueError(f"n_hunters={n_hunters} contradicts the scenario's {scen.n_hunters}")
+        else:
+            scen = get_scenario(scenario, n_hunters=n_hunters, **scen_over)
+        self.game = game
+        self.scenario = scen
+        self.reward_params = _as_dataclass(RewardParams, reward, "reward")
+        self.reward_fn = RewardFunction(self.reward_params)
+        self.num_envs = int(num_envs)
+        self.n_hunters = scen.n_hunters
+        super().__init__(device=device, batch_size=torch.Size([self.num_envs]))
+
+        dev = self.device
+        f = torch.get_default_dtype()
+        nh = self.n_hunters
+        self._box_low = torch.zeros(3, device=dev, dtype=f)
+        self._box_high = torch.tensor(game.box, device=dev, dtype=f)
+        self._target = torch.tensor(game.target, device=dev, dtype=f)
+        self._action_scale = torch.tensor((game.du_max, game.dw_max, game.dpsi_max),
+                                          device=dev, dtype=f)
+        self._v_max = torch.tensor([scen.hunter_v_max] * nh + [scen.evader_v_max],
+                                   device=dev, dtype=f)
+        self._evader_start = torch.tensor(scen.evader_start, device=dev, dtype=f)
+        self._hunter_starts = (
+            torch.tensor(scen.hunter_starts, device=dev, dtype=f)
+            if scen.hunter_starts is not None else None
+        )
+        for name, p in (("evader_start", self._evader_start),) + (
+            (("hunter_starts", self._hunter_starts),) if self._hunter_starts is not None else ()
+        ):
+            if ((p < self._box_low) | (p > self._box_high)).any():
+                raise ValueError(f"scenario {scen.name}: {name} {p.tolist()} lies outside the box "
+                                 f"{list(game.box)}")
+        self._observer = Observer(
+            nh, box=self._box_high, target=self._target, v_max=self._v_max,
+            w_max=game.w_max, r_max=game.dpsi_max / game.dt, max_steps=game.max_steps,
+        )
+        self._generator = torch.Generator(device=dev)
+        self._generator.seed()
+        self._eta = torch.zeros(self.num_envs, nh + 1, ETA_DIM, device=dev, dtype=f)
+        self._steps = torch.zeros(self.num_envs, dtype=torch.long, device=dev)
+        self._make_specs()
+        if seed is not None:
+            self.set_seed(seed)
+
+    # ------------------------------------------------------------------ specs
+    def _make_specs(self) -> None:
+        B, nh, dev = self.num_envs, self.n_hunters, self.device
+        sizes = {"hunters": nh, "evader": 1}
+        obs_dims = {"hunters": hunter_obs_dim(nh), "evader": evader_obs_dim(nh)}
+        obs, act, rew, done = {}, {}, {}, {}
+        for g, n in sizes.items():
+            shape = (B, n)
+            obs[g] = Composite(
+                observation=Unbounded((B, n, obs_dims[g]), device=dev),
+                eta=Unbounded((B, n, ETA_DIM), device=dev),
+                shape=shape, device=dev,
+            )
+            act[g] = Composite(
+                action=Bounded(-1.0, 1.0, (B, n, 3), device=dev), shape=shape, device=dev
+            )
+            rew[g] = Composite(reward=Unbounded((B, n, 1), device=dev), shape=shape, device=dev)
+            done[g] = Composite(
+                done=Categorical(2, (B, n, 1), dtype=torch.bool, device=dev),
+                terminated=Categorical(2, (B, n, 1), dtype=torch.bool, device=dev),
+                shape=shape, device=dev,
+            )
+        flag = lambda: Categorical(2, (B, 1), dtype=torch.bool, device=dev)  # noqa: E731
+        self.observation_spec = Composite(
+            **obs,
+            state=Unbounded((B, state_dim(nh)), device=dev),
+            outcome=Categorical(len(Outcome), (B, 1), dtype=torch.long, device=dev),
+            nearest_distance=Unbounded((B, 1), device=dev),
+            capture_centroid=flag(), capture_ring=flag(), capture_contact=flag(),
+            step_count=Bounded(0, self.game.max_steps, (B, 1), dtype=torch.long, device=dev),
+            shape=(B,), device=dev,
+        )
+        self.action_spec = Composite(**act, shape=(B,), device=dev)
+        self.reward_spec = Composite(**rew, shape=(B,), device=dev)
+        self.done_spec = Composite(
+            **done, done=flag(), terminated=flag(), truncated=flag(), shape=(B,), device=dev
+        )
+
+    # ---------------------------------------------------------------- seeding
+    def _set_seed(self, seed: int | None) -> None:
+        if seed is None:
+            self._generator.seed()
+        else:
+            self._generator.manual_seed(int(seed))
+
+    # ------------------------------------------------------------------ reset
+    def _initial_eta(self, n: int) -> torch.Tensor:
+        """``[n, nh+1, 7]`` fresh starting states of the scenario (SPEC 2.5)."""
+        dev, f, nh, g = self.device, self._eta.dtype, self.n_hunters, self._generator
+        scen = self.scenario
+        evader = self._evader_start.expand(n, 3).clone()
+        if self._hunter_starts is not None:
+            hunters = self._hunter_starts.expand(n, nh, 3).clone()
+        else:
+            lo = self._box_low + scen.random_margin
+            hi = self._box_high - scen.random_margin
+            hunters = lo + (hi - lo) * torch.rand(n, nh, 3, generator=g, device=dev, dtype=f)
+            for _ in range(8):  # resample the few that start next to the evader
+                near = (hunters - evader.unsqueeze(1)).norm(dim=-1) < scen.random_margin
+                fresh = lo + (hi - lo) * torch.rand(n, nh, 3, generator=g, device=dev, dtype=f)
+                hunters = torch.where(near.unsqueeze(-1), fresh, hunters)
+        if scen.start_jitter > 0:
+            j = scen.start_jitter
+            hunters = hunters + (2 * torch.rand(hunters.shape, generator=g, device=dev, dtype=f)
+                                 - 1) * j
+            evader = evader + (2 * torch.rand(evader.shape, generator=g, device=dev, dtype=f)
+                               - 1) * j
+            hunters = torch.maximum(torch.minimum(hunters, self._box_high), self._box_low)
+            evader = torch.maximum(torch.minimum(evader, self._box_high), self._box_low)
+        pos = torch.cat((hunters, evader.unsqueeze(1)), dim=1)
+        psi = torch.cat(
+            (heading_towards(hunters, evader.unsqueeze(1)),  # hunters face the evader
+             heading_towards(evader, self._target).unsqueeze(1)),  # the evader faces T
+            dim=1,
+        )
+        eta = torch.zeros(n, nh + 1, ETA_DIM, device=dev, dtype=f)
+        eta[..., :3] = pos
+        eta[..., PSI] = psi
+        return eta
+
+    def _reset_mask(self, tensordict: TensorDictBase | None) -> torch.Tensor | None:
+        if tensordict is None:
+            return None
+        mask = tensordict.get("_reset", None)
+        if mask is None:
+            masks = [tensordict.get((g, "_reset"), None) for g in GROUPS]
+            masks = [m.reshape(self.num_envs, -1).any(-1) for m in masks if m is not None]
+            if not masks:
+                return None
+            mask = masks[0]
+            for m in masks[1:]:
+                mask = mask | m
+        return mask.reshape(self.num_envs)
+
+    def _given_eta(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """The state to start from with ``set_state=True``, validated (SPEC 2.1)."""
+        parts = []
+        for g, n in (("hunters", self.n_hunters), ("evader", 1)):
+            eta = tensordict.get((g, "eta"), None)
+            if eta is None:
+                raise ValueError(
+                    f"reset(set_state=True) needs ({g!r}, 'eta') of shape "
+                    f"[{self.num_envs}, {n}, 7] in the tensordict"
+                )
+            if tuple(eta.shape) != (self.num_envs, n, ETA_DIM):
+                raise ValueError(f"reset(set_state=True): ({g!r}, 'eta') has shape "
+                                 f"{tuple(eta.shape)}, expected ({self.num_envs}, {n}, 7)")
+            parts.append(eta.to(device=self.device, dtype=self._eta.dtype))
+        eta = torch.cat(parts, dim=1).clone()
+        self._validate_eta(eta)
+        eta[..., PSI] = torch.remainder(eta[..., PSI] + math.pi, 2 * math.pi) - math.pi
+        return eta
+
+    def _validate_eta(self, eta: torch.Tensor) -> None:
+        """Raise a ValueError naming the first env, agent and value out of bounds."""
+        tol = 1e-6
+        names = "x y z psi u w r".split()
+        v_max = self._v_max.unsqueeze(-1)
+        u, w = eta[..., U:U + 1], eta[..., W:W + 1]
+        speed = torch.sqrt(u * u + w * w)
+        no = torch.zeros_like(eta[..., :1], dtype=torch.bool)
+        problems = (
+            (~torch.isfinite(eta), "is not finite"),
+            (torch.cat(((eta[..., :3] < -tol) | (eta[..., :3] > self._box_high + tol),
+                        no.expand(*no.shape[:-1], 4)), -1), "lies outside the box"),
+            (torch.cat((no.expand(*no.shape[:-1], U), (u < -tol) | (u > v_max + tol),
+                        no, no), -1), "is outside [0, v_max]"),
+            (torch.cat((no.expand(*no.shape[:-1], W), w.abs() > self.game.w_max + tol, no), -1),
+             "is outside [-w_max, w_max]"),
+            (torch.cat((no.expand(*no.shape[:-1], U), speed > v_max + tol, no, no), -1),
+             "gives a total speed sqrt(u^2 + w^2) above v_max"),
+        )
+        for bad, what in problems:
+            if bad.any():
+                env, agent, comp = (int(i) for i in bad.nonzero()[0])
+                group, k = ("hunters", agent) if agent < self.n_hunters else ("evader", 0)
+                raise ValueError(
+                    f"reset(set_state=True): env {env}, {group} agent {k}: {names[comp]}="
+                    f"{float(eta[env, agent, comp]):.6g} {what} (box {list(self.game.box)}, "
+                    f"v_max {float(self._v_max[agent])}, w_max {self.game.w_max})"
+                )
+
+    def _reset(self, tensordict: TensorDictBase | None = None, *, set_state: bool = False,
+               **kwargs) -> TensorDictBase:
+        mask = self._reset_mask(tensordict)
+        if set_state:
+            if tensordict is None:
+                raise ValueError("reset(set_state=True) needs a tensordict holding "
+                                 "('hunters', 'eta') and ('evader', 'eta')")
+            new = self._given_eta(tensordict)
+        else:
+            new = self._initial_eta(self.num_envs)
+        if mask is None:
+            self._eta = new
+            self._steps = torch.zeros_like(self._steps)
+        else:
+            self._eta = torch.where(mask.view(-1, 1, 1), new, self._eta)
+            self._steps = torch.where(mask, 0, self._steps)
+        B = self.num_envs
+        zeros = torch.zeros(B, dtype=torch.bool, device=self.device)
+        geo_dist = (self._eta[:, : self.n_hunters, :3] - self._eta[:, -1:, :3]).norm(dim=-1)
+        return self._make_output(
+            outcome=torch.zeros(B, dtype=torch.long, device=self.device),
+            flags=(zeros, zeros, zeros),
+            nearest=geo_dist.amin(-1),
+            rewards=None,
+        )
+
+    # ------------------------------------------------------------------- step
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        game, nh = self.game, self.n_hunters
+        actions = []
+        for g in GROUPS:
+            a = tensordict.get((g, "action"))
+            if not torch.isfinite(a).all():
+                bad = (~torch.isfinite(a)).nonzero()[0].tolist()
+                raise ValueError(
+                    f"non-finite action for group {g!r} (first at env {bad[0]}, agent {bad[1]}, "
+                    f"component {bad[2]}: {float(a[tuple(bad)])}); the policy produced NaN/inf"
+                )
+            actions.append(a.to(self._eta.dtype))
+        action = torch.cat(actions, dim=1)
+        eta_prev = self._eta
+        eta = kinematics_step(
+            eta_prev, action, v_max=self._v_max, w_max=game.w_max,
+            action_scale=self._action_scale, dt=game.dt,
+            box_low=self._box_low, box_high=self._box_high,
+        )
+        self._eta = eta
+        self._steps = self._steps + 1
+
+        geo = step_geometry(eta_prev[:, :nh, :3], eta[:, :nh, :3], eta_prev[:, nh, :3],
+                            eta[:, nh, :3], self._target)
+        centroid_ok, ring_ok, contact_ok = capture_flags(
+            geo, centroid_radius=game.capture_centroid_radius,
+            ring_radius=game.capture_ring_radius, contact_radius=game.capture_contact_radius,
+        )
+        if game.capture_rule == "contact" or nh == 1:
+            captured = contact_ok  # with one hunter only contact applies (SPEC 2.6)
+        else:
+            captured = centroid_ok & ring_ok & contact_ok
+        collided = hunter_collisions(eta_prev[:, :nh, :3], eta[:, :nh, :3], game.collision_radius)
+        escaped = geo.target_dist <= game.escape_radius
+        timed_out = self._steps >= game.max_steps
+        outcome = decide_outcome(captured, collided, escaped, timed_out)
+        r_h, r_e = self.reward_fn(geo, outcome)
+        return self._make_output(
+            outcome=outcome, flags=(centroid_ok, ring_ok, contact_ok),
+            nearest=geo.dist.amin(-1), rewards=(r_h, r_e),
+        )
+
+    def _make_output(self, *, outcome, flags, nearest, rewards) -> TensorDict:
+        B, nh, dev = self.num_envs, self.n_hunters, self.device
+        eta = self._eta
+        obs_h, obs_e, state = self._observer(eta, self._steps)
+        terminated = (outcome != int(Outcome.RUNNING)).unsqueeze(-1)
+        hunters = {
+            "observation": obs_h, "eta": eta[:, :nh],
+            "done": terminated.unsqueeze(-1).expand(B, nh, 1),
+            "terminated": terminated.unsqueeze(-1).expand(B, nh, 1),
+        }
+        evader = {
+            "observation": obs_e, "eta": eta[:, nh:],
+            "done": terminated.unsqueeze(-1), "terminated": terminated.unsqueeze(-1),
+        }
+        if rewards is not None:
+            hunters["reward"] = rewards[0].unsqueeze(-1)
+            evader["reward"] = rewards[1].view(B, 1, 1)
+        return TensorDict(
+            {
+                "hunters": TensorDict(hunters, batch_size=(B, nh), device=dev),
+                "evader": TensorDict(evader, batch_size=(B, 1), device=dev),
+                "state": state,
+                "outcome": outcome.unsqueeze(-1),
+                "nearest_distance": nearest.unsqueeze(-1),
+                "capture_centroid": flags[0].unsqueeze(-1),
+                "capture_ring": flags[1].unsqueeze(-1),
+                "capture_contact": flags[2].unsqueeze(-1),
+                "step_count": self._steps.unsqueeze(-1),
+                "done": terminated,
+                "terminated": terminated,
+                "truncated": torch.zeros_like(terminated),
+            },
+            batch_size=(B,), device=dev,
+        )
+
+    # ------------------------------------------------------------ utilities
+    @property
+    def group_map(self) -> dict[str, list[str]]:
+        """TorchRL-style group map: agent names per group."""
+        return {"hunters": [f"hunter_{i}" for i in range(self.n_hunters)], "evader": ["evader"]}
+
+    @property
+    def eta(self) -> torch.Tensor:
+        """``[num_envs, n_hunters + 1, 7]`` current physical states (read-only copy)."""
+        return self._eta.clone()
+
+    @property
+    def target(self) -> torch.Tensor:
+        return self._target.clone()

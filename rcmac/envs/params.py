@@ -1,0 +1,108 @@
+"""Physical and rule parameters of the game, with their units (SPEC 2.2-2.7).
+
+These dataclasses are plain data; the Hydra schema in ``conf/`` mirrors them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass
+class GameParams:
+    """Everything about the world, the vehicles and the capture rules.
+
+    Attributes:
+        box: (x, y, z) extent of the box in metres; the box is ``[0, box]``.
+        target: the evader's escape target T (m), just outside the y = box_y wall.
+        escape_radius: the evader escapes within this distance of T (m).
+        dt: time step (s).
+        du_max: forward-speed change per unit action per step (m/s).
+        dw_max: vertical-speed change per unit action per step (m/s).
+        dpsi_max: heading change per unit action per step (rad).
+        w_max: vertical-speed limit (m/s); the total speed limit v_max is per scenario.
+        max_steps: steps before a timeout.
+        capture_rule: ``"paper"`` (all three criteria) or ``"contact"`` (only contact).
+        capture_centroid_radius: criterion 1, hunters' centroid to evader < this (m).
+        capture_ring_radius: criterion 2, every hunter to evader < this (m).
+        capture_contact_radius: criterion 3, closest approach of some hunter < this (m).
+        collision_radius: two hunters closer than this (closest approach) collide (m).
+    """
+
+    box: tuple[float, float, float] = (500.0, 500.0, 200.0)
+    target: tuple[float, float, float] = (100.0, 502.0, 175.0)
+    escape_radius: float = 5.0
+    dt: float = 1.0
+    du_max: float = 0.5
+    dw_max: float = 0.3
+    dpsi_max: float = math.pi / 6
+    w_max: float = 1.0
+    max_steps: int = 1024
+    capture_rule: str = "paper"
+    capture_centroid_radius: float = 5.0
+    capture_ring_radius: float = 10.0
+    capture_contact_radius: float = 1.0
+    collision_radius: float = 1.0
+
+    def __post_init__(self) -> None:
+        problems = []
+        if len(self.box) != 3 or min(self.box) <= 0:
+            problems.append(f"box={self.box}: three positive extents (m)")
+        for name in ("escape_radius", "dt", "du_max", "dw_max", "dpsi_max", "w_max",
+                     "capture_centroid_radius", "capture_ring_radius",
+                     "capture_contact_radius"):
+            if not getattr(self, name) > 0:
+                problems.append(f"{name}={getattr(self, name)}: must be > 0")
+        if self.collision_radius < 0:
+            problems.append(f"collision_radius={self.collision_radius}: must be >= 0")
+        if int(self.max_steps) < 1:
+            problems.append(f"max_steps={self.max_steps}: must be >= 1")
+        if self.capture_rule not in ("paper", "contact"):
+            problems.append(f"capture_rule={self.capture_rule!r}: 'paper' or 'contact'")
+        if self.capture_contact_radius > self.capture_ring_radius:
+            problems.append(
+                f"capture_contact_radius={self.capture_contact_radius} > capture_ring_radius="
+                f"{self.capture_ring_radius}: the contact radius must not exceed the ring"
+            )
+        if problems:
+            raise ValueError("invalid game parameters: " + "; ".join(problems))
+
+
+@dataclass
+class RewardParams:
+    """Thresholds and weights of the reward terms (paper eq. 24-30, SPEC 2.7).
+
+    ``hunter_terms`` / ``evader_terms`` map a registered term name (or an import
+    path ``"package.module:function"``) to its weight; drop a name to remove the
+    term, add one to add a term (see :mod:`rcmac.envs.rewards`).
+    """
+
+    encircle_radius: float = 10.0
+    encircle_reward: float = 1.0
+    holding_far: float = 15.0
+    holding_near: float = 10.0
+    holding_mid_penalty: float = -0.5
+    holding_near_penalty: float = -1.0
+    detect_radius: float = math.inf
+    hunting_closer: float = 2.0
+    hunting_team_closer: float = 1.0
+    hunting_farther: float = -1.0
+    finish_capture: float = 100.0
+    finish_fail: float = -100.0
+    evading_closer: float = 2.0
+    evading_farther: float = -1.0
+    hunter_terms: dict[str, float] = field(
+        default_factory=lambda: {"encircle": 1.0, "holding": 1.0, "hunting": 1.0, "finish": 1.0}
+    )
+    evader_terms: dict[str, float] = field(
+        default_factory=lambda: {"evading": 1.0, "opposed": 1.0}
+    )
+
+    def __post_init__(self) -> None:
+        if self.holding_near > self.holding_far:
+            raise ValueError(
+                f"reward: holding_near={self.holding_near} must be <= holding_far={self.holding_far}"
+            )
+        if self.detect_radius <= 0:
+            raise ValueError(f"reward: detect_radius={self.detect_radius} must be > 0")

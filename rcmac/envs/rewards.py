@@ -1,0 +1,184 @@
+"""Rewards built from named, configurable terms (paper eq. 24-30, SPEC 2.7).
+
+A term is a function of a :class:`RewardContext` returning ``[B, n_hunters]``
+for a hunter term or ``[B]`` for an evader term. Terms are registered by name::
+
+    from rcmac.envs.rewards import hunter_term
+
+    @hunter_term("depth_bonus")
+    def depth_bonus(ctx):
+        return (ctx.geo.hunter_pos[..., 2] > 100).float()
+
+and switched on from the config with a weight
+(``reward.hunter_terms.depth_bonus=0.1``). A term can also be named by import
+path, ``"my_package.my_module:my_term"``, with no registration.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+
+from rcmac.envs.params import RewardParams
+from rcmac.envs.physics import pairwise_distances
+from rcmac.envs.rules import Outcome, StepGeometry
+
+
+@dataclass
+class RewardContext:
+    geo: StepGeometry
+    outcome: torch.Tensor  # [B] int64, Outcome codes
+    params: RewardParams
+    hunter_reward: torch.Tensor | None = None  # [B, n], set for evader terms
+
+
+RewardTerm = Callable[[RewardContext], torch.Tensor]
+HUNTER_TERMS: dict[str, RewardTerm] = {}
+EVADER_TERMS: dict[str, RewardTerm] = {}
+
+
+def hunter_term(name: str) -> Callable[[RewardTerm], RewardTerm]:
+    """Register a hunter reward term under ``name``."""
+
+    def register(fn: RewardTerm) -> RewardTerm:
+        HUNTER_TERMS[name] = fn
+        return fn
+
+    return register
+
+
+def evader_term(name: str) -> Callable[[RewardTerm], RewardTerm]:
+    """Register an evader reward term under ``name``."""
+
+    def register(fn: RewardTerm) -> RewardTerm:
+        EVADER_TERMS[name] = fn
+        return fn
+
+    return register
+
+
+def resolve_term(name: str, registry: dict[str, RewardTerm], group: str) -> RewardTerm:
+    """Find a term by registered name or ``module:function`` import path."""
+    if name in registry:
+        return registry[name]
+    if ":" in name:
+        module, _, attr = name.partition(":")
+        try:
+            return getattr(importlib.import_module(module), attr)
+        except (ImportError, AttributeError) as err:
+            raise ValueError(f"{group} reward term {name!r} could not be imported: {err}") from err
+    raise ValueError(
+        f"unknown {group} reward term {name!r}; registered: {', '.join(sorted(registry))} "
+        f"(or give an import path 'package.module:function')"
+    )
+
+
+# --- hunters -------------------------------------------------------------------------
+
+
+@hunter_term("encircle")
+def r_encircle(ctx: RewardContext) -> torch.Tensor:
+    """eq. (24): 1 if the hunter is within encircle_radius of the hunters' centroid."""
+    p = ctx.params
+    d_center = torch.linalg.vector_norm(
+        ctx.geo.hunter_pos - ctx.geo.centroid.unsqueeze(-2), dim=-1
+    )
+    return (d_center <= p.encircle_radius).to(d_center.dtype) * p.encircle_reward
+
+
+@hunter_term("holding")
+def r_holding(ctx: RewardContext) -> torch.Tensor:
+    """eq. (25): penalty for coming near another hunter (0 with a single hunter)."""
+    p = ctx.params
+    pos = ctx.geo.hunter_pos
+    n = pos.shape[-2]
+    if n < 2:
+        return torch.zeros(pos.shape[:-1], dtype=pos.dtype, device=pos.device)
+    d = pairwise_distances(pos)
+    eye = torch.eye(n, dtype=torch.bool, device=pos.device)
+    min_other = d.masked_fill(eye, float("inf")).amin(-1)
+    out = torch.zeros_like(min_other)
+    out = torch.where(min_other <= p.holding_far, p.holding_mid_penalty, out)
+    out = torch.where(min_other < p.holding_near, p.holding_near_penalty, out)
+    return out
+
+
+@hunter_term("hunting")
+def r_hunting(ctx: RewardContext) -> torch.Tensor:
+    """eq. (26), cases in priority: undetected 0; closer 2; team closer 1; else -1."""
+    p, g = ctx.params, ctx.geo
+    closer = g.dist < g.dist_prev
+    team_closer = (g.centroid_dist < g.centroid_dist_prev).unsqueeze(-1)
+    out = torch.full_like(g.dist, p.hunting_farther)
+    out = torch.where(team_closer, p.hunting_team_closer, out)
+    out = torch.where(closer, p.hunting_closer, out)
+    detected = (g.dist.amin(-1, keepdim=True) <= p.detect_radius)
+    return torch.where(detected, out, torch.zeros_like(out))
+
+
+@hunter_term("finish")
+def r_finish(ctx: RewardContext) -> torch.Tensor:
+    """eq. (27): +100 on capture, -100 on timeout, collision or escape."""
+    p = ctx.params
+    o = ctx.outcome
+    val = torch.where(o == int(Outcome.CAPTURED), p.finish_capture, 0.0)
+    val = torch.where(o > int(Outcome.CAPTURED), p.finish_fail, val)
+    n = ctx.geo.dist.shape[-1]
+    return val.to(ctx.geo.dist.dtype).unsqueeze(-1).expand(*o.shape, n)
+
+
+# --- evader --------------------------------------------------------------------------
+
+
+@evader_term("evading")
+def r_evading(ctx: RewardContext) -> torch.Tensor:
+    """eq. (29): 2 if the evader got closer to T, else -1."""
+    p, g = ctx.params, ctx.geo
+    closer = g.target_dist < g.target_dist_prev
+    return torch.where(closer, p.evading_closer, p.evading_farther).to(g.target_dist.dtype)
+
+
+@evader_term("opposed")
+def r_opposed(ctx: RewardContext) -> torch.Tensor:
+    """eq. (30): minus the hunters' mean reward (the zero-sum part)."""
+    return -ctx.hunter_reward.mean(-1)
+
+
+class RewardFunction:
+    """The weighted sum of the configured terms for each group."""
+
+    def __init__(self, params: RewardParams):
+        self.params = params
+        self.hunter_terms = [
+            (name, resolve_term(name, HUNTER_TERMS, "hunter"), float(w))
+            for name, w in params.hunter_terms.items()
+            if w is not None and float(w) != 0.0
+        ]
+        self.evader_terms = [
+            (name, resolve_term(name, EVADER_TERMS, "evader"), float(w))
+            for name, w in params.evader_terms.items()
+            if w is not None and float(w) != 0.0
+        ]
+
+    def __call__(self, geo: StepGeometry, outcome: torch.Tensor):
+        """Return ``(hunter_reward [B, n], evader_reward [B])``."""
+        ctx = RewardContext(geo=geo, outcome=outcome, params=self.params)
+        r_h = torch.zeros_like(geo.dist)
+        for _, fn, w in self.hunter_terms:  # loop over a handful of terms, not agents
+            r_h = r_h + w * fn(ctx)  # eq. (28)
+        ctx.hunter_reward = r_h
+        r_e = torch.zeros_like(geo.target_dist)
+        for _, fn, w in self.evader_terms:
+            r_e = r_e + w * fn(ctx)  # eq. (30)
+        return r_h, r_e
+
+    def terms(self, geo: StepGeometry, outcome: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Each weighted term alone, keyed ``"hunters/<name>"`` / ``"evader/<name>"``."""
+        ctx = RewardContext(geo=geo, outcome=outcome, params=self.params)
+        out = {f"hunters/{n}": w * fn(ctx) for n, fn, w in self.hunter_terms}
+        ctx.hunter_reward, _ = self(geo, outcome)
+        out.update({f"evader/{n}": w * fn(ctx) for n, fn, w in self.evader_terms})
+        return out
