@@ -10,7 +10,6 @@ TorchRL.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -21,13 +20,23 @@ from torchrl.envs import EnvBase
 
 from rcmac.envs.observations import Observer, evader_obs_dim, hunter_obs_dim, state_dim
 from rcmac.envs.params import GameParams, RewardParams
-from rcmac.envs.physics import ETA_DIM, PSI, U, W, heading_towards, kinematics_step
+from rcmac.envs.physics import (
+    ETA_DIM,
+    PSI,
+    U,
+    W,
+    distance,
+    heading_towards,
+    kinematics_step,
+    wrap_angle,
+)
 from rcmac.envs.rewards import RewardFunction
 from rcmac.envs.rules import (
     Outcome,
     capture_flags,
     decide_outcome,
     hunter_collisions,
+    hunter_pairs,
     step_geometry,
 )
 from rcmac.envs.scenarios import Scenario, get_scenario
@@ -65,6 +74,8 @@ class AUVHuntEnv(EnvBase):
         game: :class:`GameParams` or a mapping of its fields.
         reward: :class:`RewardParams` or a mapping of its fields.
         seed: optional seed for the env's own generator (start jitter, random starts).
+        compile_step: run the step's tensor maths through ``torch.compile`` (fused kernels;
+            several times faster for large ``num_envs``, costs a compilation on first use).
         **overrides: any field of :class:`GameParams` (e.g. ``max_steps=200``,
             ``capture_rule="contact"``) or of :class:`Scenario` (e.g. ``start_jitter=5``).
 
@@ -90,6 +101,7 @@ class AUVHuntEnv(EnvBase):
         game: GameParams | Mapping[str, Any] | None = None,
         reward: RewardParams | Mapping[str, Any] | None = None,
         seed: int | None = None,
+        compile_step: bool = False,
         **overrides,
     ):
         if int(num_envs) < 1:
@@ -122,33 +134,39 @@ class AUVHuntEnv(EnvBase):
         dev = self.device
         f = torch.get_default_dtype()
         nh = self.n_hunters
-        self._box_low = torch.zeros(3, device=dev, dtype=f)
-        self._box_high = torch.tensor(game.box, device=dev, dtype=f)
-        self._target = torch.tensor(game.target, device=dev, dtype=f)
-        self._action_scale = torch.tensor((game.du_max, game.dw_max, game.dpsi_max),
-                                          device=dev, dtype=f)
+        self._box = tuple(float(b) for b in game.box)
+        self._target = torch.tensor(game.target, device=dev, dtype=f).view(3, 1, 1)
+        self._action_scale = (float(game.du_max), float(game.dw_max), float(game.dpsi_max))
         self._v_max = torch.tensor([scen.hunter_v_max] * nh + [scen.evader_v_max],
                                    device=dev, dtype=f)
+        self._v_max_col = self._v_max.unsqueeze(-1)  # [n, 1]: broadcasts over games
         self._evader_start = torch.tensor(scen.evader_start, device=dev, dtype=f)
         self._hunter_starts = (
             torch.tensor(scen.hunter_starts, device=dev, dtype=f)
             if scen.hunter_starts is not None else None
         )
-        for name, p in (("evader_start", self._evader_start),) + (
-            (("hunter_starts", self._hunter_starts),) if self._hunter_starts is not None else ()
-        ):
-            if ((p < self._box_low) | (p > self._box_high)).any():
+        box_t = torch.tensor(self._box, device=dev, dtype=f)
+        starts = [("evader_start", self._evader_start)]
+        if self._hunter_starts is not None:
+            starts.append(("hunter_starts", self._hunter_starts))
+        for name, p in starts:
+            if ((p < 0) | (p > box_t)).any():
                 raise ValueError(f"scenario {scen.name}: {name} {p.tolist()} lies outside the box "
                                  f"{list(game.box)}")
+        self._pairs = hunter_pairs(nh, dev)
         self._observer = Observer(
-            nh, box=self._box_high, target=self._target, v_max=self._v_max,
+            nh, box=self._box, target=tuple(game.target), v_max=self._v_max,
             w_max=game.w_max, r_max=game.dpsi_max / game.dt, max_steps=game.max_steps,
         )
         self._generator = torch.Generator(device=dev)
         self._generator.seed()
-        self._eta = torch.zeros(self.num_envs, nh + 1, ETA_DIM, device=dev, dtype=f)
+        # physics layout: component first, games last (see rcmac.envs.physics)
+        self._eta = torch.zeros(ETA_DIM, nh + 1, self.num_envs, device=dev, dtype=f)
         self._steps = torch.zeros(self.num_envs, dtype=torch.long, device=dev)
         self._make_specs()
+        self.compile_step = bool(compile_step)
+        self._advance = (torch.compile(self._advance_eager, dynamic=False, fullgraph=True)
+                         if compile_step else self._advance_eager)
         if seed is not None:
             self.set_seed(seed)
 
@@ -199,15 +217,16 @@ class AUVHuntEnv(EnvBase):
 
     # ------------------------------------------------------------------ reset
     def _initial_eta(self, n: int) -> torch.Tensor:
-        """``[n, nh+1, 7]`` fresh starting states of the scenario (SPEC 2.5)."""
+        """``[7, nh+1, n]`` fresh starting states of the scenario (SPEC 2.5)."""
         dev, f, nh, g = self.device, self._eta.dtype, self.n_hunters, self._generator
         scen = self.scenario
+        box = torch.tensor(self._box, device=dev, dtype=f)
         evader = self._evader_start.expand(n, 3).clone()
         if self._hunter_starts is not None:
             hunters = self._hunter_starts.expand(n, nh, 3).clone()
         else:
-            lo = self._box_low + scen.random_margin
-            hi = self._box_high - scen.random_margin
+            lo = scen.random_margin
+            hi = box - scen.random_margin
             hunters = lo + (hi - lo) * torch.rand(n, nh, 3, generator=g, device=dev, dtype=f)
             for _ in range(8):  # resample the few that start next to the evader
                 near = (hunters - evader.unsqueeze(1)).norm(dim=-1) < scen.random_margin
@@ -219,18 +238,16 @@ class AUVHuntEnv(EnvBase):
                                  - 1) * j
             evader = evader + (2 * torch.rand(evader.shape, generator=g, device=dev, dtype=f)
                                - 1) * j
-            hunters = torch.maximum(torch.minimum(hunters, self._box_high), self._box_low)
-            evader = torch.maximum(torch.minimum(evader, self._box_high), self._box_low)
-        pos = torch.cat((hunters, evader.unsqueeze(1)), dim=1)
+            hunters = torch.minimum(hunters.clamp_min(0.0), box)
+            evader = torch.minimum(evader.clamp_min(0.0), box)
+        pos = torch.cat((hunters, evader.unsqueeze(1)), dim=1).permute(2, 1, 0)  # [3, n, B]
         psi = torch.cat(
-            (heading_towards(hunters, evader.unsqueeze(1)),  # hunters face the evader
-             heading_towards(evader, self._target).unsqueeze(1)),  # the evader faces T
-            dim=1,
+            (heading_towards(pos[:, :nh], pos[:, nh:]),  # hunters face the evader
+             heading_towards(pos[:, nh:], self._target)),  # the evader faces T
+            dim=0,
         )
-        eta = torch.zeros(n, nh + 1, ETA_DIM, device=dev, dtype=f)
-        eta[..., :3] = pos
-        eta[..., PSI] = psi
-        return eta
+        zeros = torch.zeros_like(psi)
+        return torch.cat((pos, torch.stack((psi, zeros, zeros, zeros))), dim=0)
 
     def _reset_mask(self, tensordict: TensorDictBase | None) -> torch.Tensor | None:
         if tensordict is None:
@@ -260,22 +277,24 @@ class AUVHuntEnv(EnvBase):
                 raise ValueError(f"reset(set_state=True): ({g!r}, 'eta') has shape "
                                  f"{tuple(eta.shape)}, expected ({self.num_envs}, {n}, 7)")
             parts.append(eta.to(device=self.device, dtype=self._eta.dtype))
-        eta = torch.cat(parts, dim=1).clone()
+        eta = torch.cat(parts, dim=1)
         self._validate_eta(eta)
-        eta[..., PSI] = torch.remainder(eta[..., PSI] + math.pi, 2 * math.pi) - math.pi
+        eta = eta.permute(2, 1, 0).clone()  # [7, n, B] physics layout
+        eta[PSI] = wrap_angle(eta[PSI])
         return eta
 
     def _validate_eta(self, eta: torch.Tensor) -> None:
         """Raise a ValueError naming the first env, agent and value out of bounds."""
         tol = 1e-6
         names = "x y z psi u w r".split()
+        box = torch.tensor(self._box, device=eta.device, dtype=eta.dtype)
         v_max = self._v_max.unsqueeze(-1)
         u, w = eta[..., U:U + 1], eta[..., W:W + 1]
         speed = torch.sqrt(u * u + w * w)
         no = torch.zeros_like(eta[..., :1], dtype=torch.bool)
         problems = (
             (~torch.isfinite(eta), "is not finite"),
-            (torch.cat(((eta[..., :3] < -tol) | (eta[..., :3] > self._box_high + tol),
+            (torch.cat(((eta[..., :3] < -tol) | (eta[..., :3] > box + tol),
                         no.expand(*no.shape[:-1], 4)), -1), "lies outside the box"),
             (torch.cat((no.expand(*no.shape[:-1], U), (u < -tol) | (u > v_max + tol),
                         no, no), -1), "is outside [0, v_max]"),
@@ -308,21 +327,19 @@ class AUVHuntEnv(EnvBase):
             self._eta = new
             self._steps = torch.zeros_like(self._steps)
         else:
-            self._eta = torch.where(mask.view(-1, 1, 1), new, self._eta)
+            self._eta = torch.where(mask, new, self._eta)
             self._steps = torch.where(mask, 0, self._steps)
         B = self.num_envs
         zeros = torch.zeros(B, dtype=torch.bool, device=self.device)
-        geo_dist = (self._eta[:, : self.n_hunters, :3] - self._eta[:, -1:, :3]).norm(dim=-1)
+        nh = self.n_hunters
+        nearest = distance(self._eta[:3, :nh], self._eta[:3, nh:]).amin(0)
         return self._make_output(
             outcome=torch.zeros(B, dtype=torch.long, device=self.device),
-            flags=(zeros, zeros, zeros),
-            nearest=geo_dist.amin(-1),
-            rewards=None,
+            flags=(zeros, zeros, zeros), nearest=nearest, rewards=None,
         )
 
     # ------------------------------------------------------------------- step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        game, nh = self.game, self.n_hunters
         actions = []
         for g in GROUPS:
             a = tensordict.get((g, "action"))
@@ -332,19 +349,26 @@ class AUVHuntEnv(EnvBase):
                     f"non-finite action for group {g!r} (first at env {bad[0]}, agent {bad[1]}, "
                     f"component {bad[2]}: {float(a[tuple(bad)])}); the policy produced NaN/inf"
                 )
-            actions.append(a.to(self._eta.dtype))
-        action = torch.cat(actions, dim=1)
-        eta_prev = self._eta
-        eta = kinematics_step(
-            eta_prev, action, v_max=self._v_max, w_max=game.w_max,
-            action_scale=self._action_scale, dt=game.dt,
-            box_low=self._box_low, box_high=self._box_high,
+            actions.append(a)
+        eta, steps, outcome, flags, nearest, rewards, obs = self._advance(
+            self._eta, self._steps, actions[0], actions[1]
         )
-        self._eta = eta
-        self._steps = self._steps + 1
+        self._eta, self._steps = eta, steps
+        return self._make_output(outcome=outcome, flags=flags, nearest=nearest, rewards=rewards,
+                                 obs=obs)
 
-        geo = step_geometry(eta_prev[:, :nh, :3], eta[:, :nh, :3], eta_prev[:, nh, :3],
-                            eta[:, nh, :3], self._target)
+    def _advance_eager(self, eta_prev, steps, hunter_action, evader_action):
+        """One step of every game as pure tensor ops (compiled when ``compile_step=True``)."""
+        game, nh = self.game, self.n_hunters
+        action = torch.cat((hunter_action, evader_action), dim=1).to(eta_prev.dtype)
+        action = action.permute(2, 1, 0)  # [3, n, B] physics layout
+        eta = kinematics_step(
+            eta_prev, action, v_max=self._v_max_col, w_max=game.w_max,
+            action_scale=self._action_scale, dt=game.dt, box=self._box,
+        )
+        steps = steps + 1
+        p0, p1 = eta_prev[:3], eta[:3]
+        geo = step_geometry(p0[:, :nh], p1[:, :nh], p0[:, nh:], p1[:, nh:], self._target)
         centroid_ok, ring_ok, contact_ok = capture_flags(
             geo, centroid_radius=game.capture_centroid_radius,
             ring_radius=game.capture_ring_radius, contact_radius=game.capture_contact_radius,
@@ -353,38 +377,34 @@ class AUVHuntEnv(EnvBase):
             captured = contact_ok  # with one hunter only contact applies (SPEC 2.6)
         else:
             captured = centroid_ok & ring_ok & contact_ok
-        collided = hunter_collisions(eta_prev[:, :nh, :3], eta[:, :nh, :3], game.collision_radius)
+        collided = hunter_collisions(p0[:, :nh], p1[:, :nh], game.collision_radius, self._pairs)
         escaped = geo.target_dist <= game.escape_radius
-        timed_out = self._steps >= game.max_steps
+        timed_out = steps >= game.max_steps
         outcome = decide_outcome(captured, collided, escaped, timed_out)
-        r_h, r_e = self.reward_fn(geo, outcome)
-        return self._make_output(
-            outcome=outcome, flags=(centroid_ok, ring_ok, contact_ok),
-            nearest=geo.dist.amin(-1), rewards=(r_h, r_e),
-        )
+        rewards = self.reward_fn(geo, outcome)
+        obs = self._observer(eta, steps)
+        return eta, steps, outcome, (centroid_ok, ring_ok, contact_ok), geo.dist.amin(0), \
+            rewards, obs
 
-    def _make_output(self, *, outcome, flags, nearest, rewards) -> TensorDict:
+    def _make_output(self, *, outcome, flags, nearest, rewards, obs=None) -> TensorDict:
         B, nh, dev = self.num_envs, self.n_hunters, self.device
-        eta = self._eta
-        obs_h, obs_e, state = self._observer(eta, self._steps)
+        obs_h, obs_e, state = self._observer(self._eta, self._steps) if obs is None else obs
+        eta = self._eta.permute(2, 1, 0)  # [B, n, 7]
         terminated = (outcome != int(Outcome.RUNNING)).unsqueeze(-1)
-        hunters = {
-            "observation": obs_h, "eta": eta[:, :nh],
-            "done": terminated.unsqueeze(-1).expand(B, nh, 1),
-            "terminated": terminated.unsqueeze(-1).expand(B, nh, 1),
-        }
-        evader = {
-            "observation": obs_e, "eta": eta[:, nh:],
-            "done": terminated.unsqueeze(-1), "terminated": terminated.unsqueeze(-1),
-        }
+        done_h = terminated.unsqueeze(-1).expand(B, nh, 1)
+        done_e = terminated.unsqueeze(-1)
+        hunters = {"observation": obs_h.permute(2, 1, 0), "eta": eta[:, :nh],
+                   "done": done_h, "terminated": done_h}
+        evader = {"observation": obs_e.permute(2, 1, 0), "eta": eta[:, nh:],
+                  "done": done_e, "terminated": done_e}
         if rewards is not None:
-            hunters["reward"] = rewards[0].unsqueeze(-1)
+            hunters["reward"] = rewards[0].t().unsqueeze(-1)
             evader["reward"] = rewards[1].view(B, 1, 1)
         return TensorDict(
             {
                 "hunters": TensorDict(hunters, batch_size=(B, nh), device=dev),
                 "evader": TensorDict(evader, batch_size=(B, 1), device=dev),
-                "state": state,
+                "state": state.t(),
                 "outcome": outcome.unsqueeze(-1),
                 "nearest_distance": nearest.unsqueeze(-1),
                 "capture_centroid": flags[0].unsqueeze(-1),
@@ -406,9 +426,10 @@ class AUVHuntEnv(EnvBase):
 
     @property
     def eta(self) -> torch.Tensor:
-        """``[num_envs, n_hunters + 1, 7]`` current physical states (read-only copy)."""
-        return self._eta.clone()
+        """``[num_envs, n_hunters + 1, 7]`` current physical states (a copy)."""
+        return self._eta.permute(2, 1, 0).clone()
 
     @property
     def target(self) -> torch.Tensor:
-        return self._target.clone()
+        """The escape target T, ``[3]`` (m)."""
+        return self._target.flatten().clone()

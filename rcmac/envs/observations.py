@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import torch
 
-from rcmac.envs.physics import PSI, R, U, W, relative_coordinates
+from rcmac.envs.physics import PSI, R, U, W
 
 OWN_DIM = 8
 REL_DIM = 4
@@ -44,14 +44,18 @@ def others_index(n_agents: int, device=None) -> torch.Tensor:
 
 
 class Observer:
-    """Precomputes the scales and indices once; ``__call__`` is loop-free."""
+    """Precomputes the scales and indices once; ``__call__`` is loop-free.
+
+    Works in the physics layout (component first, games last) and returns
+    feature-first tensors; the env transposes them to ``[B, n, D]`` at the edge.
+    """
 
     def __init__(
         self,
         n_hunters: int,
         *,
-        box: torch.Tensor,
-        target: torch.Tensor,
+        box: tuple[float, float, float],
+        target: tuple[float, float, float],
         v_max: torch.Tensor,
         w_max: float,
         r_max: float,
@@ -59,62 +63,65 @@ class Observer:
     ):
         self.n_hunters = n_hunters
         n = n_hunters + 1
-        device = box.device
-        self.others = others_index(n, device)  # [n, n-1]
-        self.pos_scale = box
-        self.len_scale = torch.maximum(box[0], box[1])
-        self.z_scale = box[2]
-        self.target = target
-        self.inv_speed = torch.stack(
-            (1.0 / v_max, torch.full_like(v_max, 1.0 / w_max), torch.full_like(v_max, 1.0 / r_max)),
-            dim=-1,
-        )  # [n, 3] scales for (u, w, r)
+        device = v_max.device
+        self.others = others_index(n, device).flatten()  # [n * (n-1)]
+        self.box = tuple(float(b) for b in box)
+        self.len_scale = max(self.box[0], self.box[1])
+        self.target = tuple(float(t) for t in target)
+        self.inv_v = (1.0 / v_max).unsqueeze(-1)  # [n, 1]
+        self.inv_w = 1.0 / w_max
+        self.inv_r = 1.0 / r_max
         self.max_steps = float(max_steps)
 
     def own_features(self, eta: torch.Tensor) -> torch.Tensor:
-        """``[B, n, 7] -> [B, n, 8]`` scaled own eta (eq. 22)."""
-        pos = eta[..., :3] / self.pos_scale
-        psi = eta[..., PSI]
-        speeds = torch.stack((eta[..., U], eta[..., W], eta[..., R]), dim=-1) * self.inv_speed
-        return torch.cat((pos, torch.sin(psi).unsqueeze(-1), torch.cos(psi).unsqueeze(-1),
-                          speeds), dim=-1)
+        """``[7, n, B] -> [8, n, B]`` scaled own eta (eq. 22)."""
+        X, Y, Z = self.box
+        psi = eta[PSI]
+        return torch.stack((
+            eta[0] / X, eta[1] / Y, eta[2] / Z, torch.sin(psi), torch.cos(psi),
+            eta[U] * self.inv_v, eta[W] * self.inv_w, eta[R] * self.inv_r,
+        ))
 
-    def relative_features(self, c: torch.Tensor) -> torch.Tensor:
-        """``C = (phi, d_p, d_z) [..., 3] -> [..., 4]`` network features."""
-        phi = c[..., 0]
-        return torch.stack(
-            (torch.sin(phi), torch.cos(phi), c[..., 1] / self.len_scale, c[..., 2] / self.z_scale),
-            dim=-1,
-        )
+    def relative_features(self, dx, dy, dz) -> torch.Tensor:
+        """The vector i -> j as ``(sin phi, cos phi, d_p / L, d_z / Z)`` (eq. 23).
+
+        ``phi = atan2(dy, dx)``, so ``sin phi = dy / d_p`` and ``cos phi = dx / d_p``
+        (``phi = 0`` when ``d_p = 0``, as atan2 gives).
+        """
+        d_p = torch.sqrt(dx * dx + dy * dy)
+        safe = d_p > 0
+        inv = 1.0 / torch.where(safe, d_p, 1.0)
+        sin_phi = torch.where(safe, dy * inv, 0.0)
+        cos_phi = torch.where(safe, dx * inv, 1.0)
+        return torch.stack((sin_phi, cos_phi, d_p / self.len_scale, dz / self.box[2]))
 
     def __call__(self, eta: torch.Tensor, steps: torch.Tensor):
         """Observations of both groups and the global state.
 
         Args:
-            eta: ``[B, n_hunters + 1, 7]``, hunters first then the evader.
+            eta: ``[7, n_hunters + 1, B]``, hunters first then the evader.
             steps: ``[B]`` steps already taken in each game.
 
         Returns:
-            ``(hunter_obs [B, n_h, D_h], evader_obs [B, 1, D_e], state [B, D_s])``.
+            ``(hunter_obs [D_h, n_h, B], evader_obs [D_e, 1, B], state [D_s, B])``.
         """
         nh = self.n_hunters
-        batch = eta.shape[:-2]
-        pos = eta[..., :3]
-        own = self.own_features(eta)  # [B, n, 8]
-        c_all = relative_coordinates(pos.unsqueeze(-2), pos.unsqueeze(-3))  # [B, n, n, 3] eq. (23)
-        rel = self.relative_features(c_all)  # [B, n, n, 4]
-        rows = torch.arange(nh + 1, device=eta.device).unsqueeze(-1)
-        rel_others = rel[..., rows, self.others, :]  # [B, n, n-1, 4]
-        t_frac = (steps.to(eta.dtype) / self.max_steps).unsqueeze(-1)  # [B, 1]
+        n = nh + 1
+        B = eta.shape[-1]
+        own = self.own_features(eta)  # [8, n, B]
+        pos = eta[:3]  # [3, n, B]
+        others = pos.index_select(1, self.others).view(3, n, n - 1, B)
+        d = others - pos.unsqueeze(2)  # [3, n, n-1, B]: vector i -> j
+        rel = self.relative_features(d[0], d[1], d[2])  # [4, n, n-1, B]
+        rel = rel.permute(2, 0, 1, 3).reshape(4 * (n - 1), n, B)  # (j, feature) major
+        t_frac = (steps.to(eta.dtype) / self.max_steps).unsqueeze(0)  # [1, B]
 
-        h_time = t_frac.unsqueeze(-2).expand(*batch, nh, 1)
         hunter_obs = torch.cat(
-            (own[..., :nh, :], rel_others[..., :nh, :, :].flatten(-2), h_time), dim=-1
+            (own[:, :nh], rel[:, :nh], t_frac.unsqueeze(1).expand(1, nh, B)), dim=0
         )
-        c_target = relative_coordinates(pos[..., nh, :], self.target)
-        evader_obs = torch.cat(
-            (own[..., nh, :], rel_others[..., nh, :, :].flatten(-2),
-             self.relative_features(c_target), t_frac), dim=-1
-        ).unsqueeze(-2)
-        state = torch.cat((own.flatten(-2), t_frac), dim=-1)
+        tx, ty, tz = self.target
+        e = eta[:3, nh:]  # [3, 1, B]
+        to_target = self.relative_features(tx - e[0], ty - e[1], tz - e[2])  # [4, 1, B]
+        evader_obs = torch.cat((own[:, nh:], rel[:, nh:], to_target, t_frac.unsqueeze(1)), dim=0)
+        state = torch.cat((own.transpose(0, 1).reshape(OWN_DIM * n, B), t_frac), dim=0)
         return hunter_obs, evader_obs, state

@@ -1,11 +1,12 @@
 """Pure tensor physics of the hunting game: no TorchRL, no state, no Python loop.
 
-Every function works on leading batch dimensions ``[..., n_agents, ...]`` and is
-differentiable where it makes sense. The TorchRL wrapper in
-:mod:`rcmac.envs.auv_hunt` only calls into these.
-
-The vehicle state ``eta`` follows the paper's eq. (22):
-``eta = [x, y, z, psi, u, w, r]`` (metres, radians, m/s, rad/s).
+Layout: **component first, batch last**. A vehicle state is ``eta[7, *shape]``
+(paper eq. 22: ``x, y, z, psi, u, w, r`` in metres, radians, m/s, rad/s), a
+position ``p[3, *shape]``. Inside the env ``shape`` is ``[n_agents, num_envs]``,
+so every component is one contiguous block with the games innermost: elementwise
+and pairwise operations then run over long contiguous rows, which on a CPU is
+several times faster than a ``[num_envs, n_agents, 7]`` layout whose innermost
+dimension has 3 or 7 entries. The TorchRL wrapper transposes once at the edge.
 """
 
 from __future__ import annotations
@@ -29,42 +30,46 @@ def kinematics_step(
     eta: torch.Tensor,
     action: torch.Tensor,
     *,
-    v_max: torch.Tensor,
+    v_max: torch.Tensor | float,
     w_max: float,
-    action_scale: torch.Tensor,
+    action_scale: tuple[float, float, float],
     dt: float,
-    box_low: torch.Tensor,
-    box_high: torch.Tensor,
+    box: tuple[float, float, float],
 ) -> torch.Tensor:
     """Advance every vehicle by one step (paper eq. 20-21, SPEC 2.3).
 
     Args:
-        eta: ``[..., n, 7]`` current states.
-        action: ``[..., n, 3]`` actions ``(du, dw, dpsi)`` in ``[-1, 1]`` (clipped here).
-        v_max: ``[n]`` (or broadcastable) maximum total speed per vehicle, m/s.
+        eta: ``[7, *shape]`` current states.
+        action: ``[3, *shape]`` actions ``(du, dw, dpsi)`` in ``[-1, 1]`` (clipped here).
+        v_max: maximum total speed (m/s), a float or a tensor broadcastable to ``shape``.
         w_max: maximum vertical speed, m/s.
-        action_scale: ``[3]`` per-step increments ``(du_max, dw_max, dpsi_max)``.
+        action_scale: per-step increments ``(du_max, dw_max, dpsi_max)`` for a unit action.
         dt: time step, s.
-        box_low, box_high: ``[3]`` corners of the box; positions are clamped to it.
+        box: ``(X, Y, Z)`` extent of the box ``[0, X] x [0, Y] x [0, Z]``; positions
+            are clamped to it (the walls are hard, speeds are kept).
 
     Returns:
-        ``[..., n, 7]`` next states.
+        ``[7, *shape]`` next states.
     """
-    a = action.clamp(-1.0, 1.0) * action_scale
-    du, dw, dpsi = a.unbind(-1)
-    psi = wrap_angle(eta[..., PSI] + dpsi)
+    a = action.clamp(-1.0, 1.0)
+    du = a[0] * action_scale[0]
+    dw = a[1] * action_scale[1]
+    dpsi = a[2] * action_scale[2]
+    psi = wrap_angle(eta[PSI] + dpsi)
     r = dpsi / dt
-    u = torch.minimum(torch.clamp_min(eta[..., U] + du, 0.0), v_max)
-    w = (eta[..., W] + dw).clamp(-w_max, w_max)
+    u = torch.minimum(torch.clamp_min(eta[U] + du, 0.0), torch.as_tensor(v_max, dtype=eta.dtype,
+                                                                         device=eta.device))
+    w = (eta[W] + dw).clamp(-w_max, w_max)
     # total speed limit: scale (u, w) back onto the v_max sphere (SPEC 2.3)
     speed = torch.sqrt(u * u + w * w)
-    shrink = torch.where(speed > v_max, v_max / speed.clamp_min(1e-12), torch.ones_like(speed))
+    shrink = torch.clamp_max(v_max / speed.clamp_min(1e-12), 1.0)
     u = u * shrink
     w = w * shrink
     # eq. (20): x' = u cos psi, y' = u sin psi, z' = w
-    pos = eta[..., X:PSI] + torch.stack((u * torch.cos(psi), u * torch.sin(psi), w), dim=-1) * dt
-    pos = torch.maximum(torch.minimum(pos, box_high), box_low)
-    return torch.cat((pos, torch.stack((psi, u, w, r), dim=-1)), dim=-1)
+    x = (eta[X] + u * torch.cos(psi) * dt).clamp(0.0, box[0])
+    y = (eta[Y] + u * torch.sin(psi) * dt).clamp(0.0, box[1])
+    z = (eta[Z] + w * dt).clamp(0.0, box[2])
+    return torch.stack((x, y, z, psi, u, w, r))
 
 
 def closest_approach(
@@ -74,43 +79,35 @@ def closest_approach(
 
     ``a`` moves from ``a0`` to ``a1`` and ``b`` from ``b0`` to ``b1`` in the same
     interval ``t in [0, 1]``; returns ``min_t |(a0 - b0) + t ((a1 - b1) - (a0 - b0))|``.
-    All inputs ``[..., 3]`` (broadcastable); output ``[...]``.
+    Inputs ``[3, *shape]`` (broadcastable); output ``[*shape]``.
     """
     d0 = a0 - b0
     dv = (a1 - b1) - d0
-    vv = (dv * dv).sum(-1)
-    t = torch.where(vv > 1e-12, -(d0 * dv).sum(-1) / vv.clamp_min(1e-12), torch.zeros_like(vv))
-    t = t.clamp(0.0, 1.0)
-    closest = d0 + t.unsqueeze(-1) * dv
-    return torch.linalg.vector_norm(closest, dim=-1)
+    vv = (dv * dv).sum(0)
+    t = (-(d0 * dv).sum(0) / vv.clamp_min(1e-12)).clamp(0.0, 1.0)
+    closest = d0 + t * dv
+    return torch.sqrt((closest * closest).sum(0))
+
+
+def distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Euclidean distance of ``[3, *shape]`` points (broadcastable)."""
+    d = a - b
+    return torch.sqrt((d * d).sum(0))
 
 
 def relative_coordinates(p_from: torch.Tensor, p_to: torch.Tensor) -> torch.Tensor:
     """The paper's C^ij = (phi, d_p, d_z) (eq. 23) of the vector ``p_from -> p_to``.
 
-    Inputs ``[..., 3]`` (broadcastable); output ``[..., 3]``: phi the angle of the
-    XOY projection against +X (radians), d_p its length, d_z the vertical component.
+    Inputs ``[3, *shape]`` (broadcastable); output ``[3, *shape]``: phi the angle of
+    the XOY projection against +X (radians), d_p its length, d_z the vertical part.
     """
     d = p_to - p_from
-    phi = torch.atan2(d[..., 1], d[..., 0])
-    d_p = torch.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
-    return torch.stack((phi, d_p, d[..., 2]), dim=-1)
-
-
-def pairwise_distances(p: torch.Tensor) -> torch.Tensor:
-    """``[..., n, 3] -> [..., n, n]`` Euclidean distances."""
-    diff = p.unsqueeze(-2) - p.unsqueeze(-3)
-    return torch.linalg.vector_norm(diff, dim=-1)
-
-
-def pairwise_closest_approach(p0: torch.Tensor, p1: torch.Tensor) -> torch.Tensor:
-    """``[..., n, 3] x 2 -> [..., n, n]`` closest approach of every pair during a step."""
-    return closest_approach(
-        p0.unsqueeze(-2), p1.unsqueeze(-2), p0.unsqueeze(-3), p1.unsqueeze(-3)
-    )
+    phi = torch.atan2(d[1], d[0])
+    d_p = torch.sqrt(d[0] * d[0] + d[1] * d[1])
+    return torch.stack((phi, d_p, d[2]))
 
 
 def heading_towards(p_from: torch.Tensor, p_to: torch.Tensor) -> torch.Tensor:
     """Heading psi (radians, against +X in the XOY plane) that faces ``p_to``."""
     d = p_to - p_from
-    return torch.atan2(d[..., 1], d[..., 0])
+    return torch.atan2(d[1], d[0])

@@ -1,13 +1,15 @@
 """Rewards built from named, configurable terms (paper eq. 24-30, SPEC 2.7).
 
-A term is a function of a :class:`RewardContext` returning ``[B, n_hunters]``
-for a hunter term or ``[B]`` for an evader term. Terms are registered by name::
+A term is a function of a :class:`RewardContext` returning ``[n_hunters, B]``
+for a hunter term or ``[B]`` for an evader term (``B`` games; the geometry is
+component-first, games last, see :class:`~rcmac.envs.rules.StepGeometry`).
+Terms are registered by name::
 
     from rcmac.envs.rewards import hunter_term
 
     @hunter_term("depth_bonus")
     def depth_bonus(ctx):
-        return (ctx.geo.hunter_pos[..., 2] > 100).float()
+        return (ctx.geo.hunter_pos[2] > 100).float()   # z of every hunter, [n, B]
 
 and switched on from the config with a weight
 (``reward.hunter_terms.depth_bonus=0.1``). A term can also be named by import
@@ -23,7 +25,7 @@ from dataclasses import dataclass
 import torch
 
 from rcmac.envs.params import RewardParams
-from rcmac.envs.physics import pairwise_distances
+from rcmac.envs.physics import distance
 from rcmac.envs.rules import Outcome, StepGeometry
 
 
@@ -32,7 +34,7 @@ class RewardContext:
     geo: StepGeometry
     outcome: torch.Tensor  # [B] int64, Outcome codes
     params: RewardParams
-    hunter_reward: torch.Tensor | None = None  # [B, n], set for evader terms
+    hunter_reward: torch.Tensor | None = None  # [n, B], set for evader terms
 
 
 RewardTerm = Callable[[RewardContext], torch.Tensor]
@@ -83,9 +85,7 @@ def resolve_term(name: str, registry: dict[str, RewardTerm], group: str) -> Rewa
 def r_encircle(ctx: RewardContext) -> torch.Tensor:
     """eq. (24): 1 if the hunter is within encircle_radius of the hunters' centroid."""
     p = ctx.params
-    d_center = torch.linalg.vector_norm(
-        ctx.geo.hunter_pos - ctx.geo.centroid.unsqueeze(-2), dim=-1
-    )
+    d_center = distance(ctx.geo.hunter_pos, ctx.geo.centroid)
     return (d_center <= p.encircle_radius).to(d_center.dtype) * p.encircle_reward
 
 
@@ -94,12 +94,12 @@ def r_holding(ctx: RewardContext) -> torch.Tensor:
     """eq. (25): penalty for coming near another hunter (0 with a single hunter)."""
     p = ctx.params
     pos = ctx.geo.hunter_pos
-    n = pos.shape[-2]
+    n = pos.shape[1]
     if n < 2:
-        return torch.zeros(pos.shape[:-1], dtype=pos.dtype, device=pos.device)
-    d = pairwise_distances(pos)
-    eye = torch.eye(n, dtype=torch.bool, device=pos.device)
-    min_other = d.masked_fill(eye, float("inf")).amin(-1)
+        return torch.zeros(pos.shape[1:], dtype=pos.dtype, device=pos.device)
+    d = distance(pos.unsqueeze(2), pos.unsqueeze(1))  # [n, n, B]
+    eye = torch.eye(n, dtype=torch.bool, device=pos.device).unsqueeze(-1)
+    min_other = d.masked_fill(eye, float("inf")).amin(1)
     out = torch.zeros_like(min_other)
     out = torch.where(min_other <= p.holding_far, p.holding_mid_penalty, out)
     out = torch.where(min_other < p.holding_near, p.holding_near_penalty, out)
@@ -111,12 +111,11 @@ def r_hunting(ctx: RewardContext) -> torch.Tensor:
     """eq. (26), cases in priority: undetected 0; closer 2; team closer 1; else -1."""
     p, g = ctx.params, ctx.geo
     closer = g.dist < g.dist_prev
-    team_closer = (g.centroid_dist < g.centroid_dist_prev).unsqueeze(-1)
-    out = torch.full_like(g.dist, p.hunting_farther)
-    out = torch.where(team_closer, p.hunting_team_closer, out)
+    team_closer = g.centroid_dist < g.centroid_dist_prev
+    out = torch.where(team_closer, p.hunting_team_closer, p.hunting_farther).expand_as(g.dist)
     out = torch.where(closer, p.hunting_closer, out)
-    detected = (g.dist.amin(-1, keepdim=True) <= p.detect_radius)
-    return torch.where(detected, out, torch.zeros_like(out))
+    detected = g.dist.amin(0) <= p.detect_radius
+    return torch.where(detected, out, 0.0)
 
 
 @hunter_term("finish")
@@ -126,8 +125,7 @@ def r_finish(ctx: RewardContext) -> torch.Tensor:
     o = ctx.outcome
     val = torch.where(o == int(Outcome.CAPTURED), p.finish_capture, 0.0)
     val = torch.where(o > int(Outcome.CAPTURED), p.finish_fail, val)
-    n = ctx.geo.dist.shape[-1]
-    return val.to(ctx.geo.dist.dtype).unsqueeze(-1).expand(*o.shape, n)
+    return val.to(ctx.geo.dist.dtype).expand_as(ctx.geo.dist)
 
 
 # --- evader --------------------------------------------------------------------------
@@ -144,7 +142,7 @@ def r_evading(ctx: RewardContext) -> torch.Tensor:
 @evader_term("opposed")
 def r_opposed(ctx: RewardContext) -> torch.Tensor:
     """eq. (30): minus the hunters' mean reward (the zero-sum part)."""
-    return -ctx.hunter_reward.mean(-1)
+    return -ctx.hunter_reward.mean(0)
 
 
 class RewardFunction:
@@ -164,7 +162,7 @@ class RewardFunction:
         ]
 
     def __call__(self, geo: StepGeometry, outcome: torch.Tensor):
-        """Return ``(hunter_reward [B, n], evader_reward [B])``."""
+        """Return ``(hunter_reward [n, B], evader_reward [B])``."""
         ctx = RewardContext(geo=geo, outcome=outcome, params=self.params)
         r_h = torch.zeros_like(geo.dist)
         for _, fn, w in self.hunter_terms:  # loop over a handful of terms, not agents

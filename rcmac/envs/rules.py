@@ -11,7 +11,7 @@ from enum import IntEnum
 
 import torch
 
-from rcmac.envs.physics import closest_approach, pairwise_closest_approach
+from rcmac.envs.physics import closest_approach, distance
 
 
 class Outcome(IntEnum):
@@ -26,19 +26,23 @@ class Outcome(IntEnum):
 
 @dataclass
 class StepGeometry:
-    """Distances of one step that the rules and the rewards share (all ``[B, ...]``)."""
+    """Distances of one step that the rules and the rewards share.
 
-    hunter_pos_prev: torch.Tensor  # [B, n, 3]
-    hunter_pos: torch.Tensor  # [B, n, 3]
-    evader_pos_prev: torch.Tensor  # [B, 3]
-    evader_pos: torch.Tensor  # [B, 3]
-    dist_prev: torch.Tensor  # [B, n]   hunter i - evader, start of step
-    dist: torch.Tensor  # [B, n]   hunter i - evader, end of step
-    centroid_prev: torch.Tensor  # [B, 3]
-    centroid: torch.Tensor  # [B, 3]
+    Component-first, games last (see :mod:`rcmac.envs.physics`): ``n`` hunters,
+    ``B`` games.
+    """
+
+    hunter_pos_prev: torch.Tensor  # [3, n, B]
+    hunter_pos: torch.Tensor  # [3, n, B]
+    evader_pos_prev: torch.Tensor  # [3, 1, B]
+    evader_pos: torch.Tensor  # [3, 1, B]
+    dist_prev: torch.Tensor  # [n, B]  hunter i - evader, start of step
+    dist: torch.Tensor  # [n, B]  hunter i - evader, end of step
+    centroid_prev: torch.Tensor  # [3, 1, B]
+    centroid: torch.Tensor  # [3, 1, B]
     centroid_dist_prev: torch.Tensor  # [B]  |c - evader| start of step
     centroid_dist: torch.Tensor  # [B]  |c - evader| end of step
-    contact_dist: torch.Tensor  # [B, n]  closest approach of hunter i to the evader
+    contact_dist: torch.Tensor  # [n, B]  closest approach of hunter i to the evader
     target_dist_prev: torch.Tensor  # [B]  evader - T
     target_dist: torch.Tensor  # [B]
 
@@ -50,25 +54,29 @@ def step_geometry(
     evader_pos: torch.Tensor,
     target: torch.Tensor,
 ) -> StepGeometry:
-    """Compute the distances of a step from start and end positions."""
-    e0 = evader_pos_prev.unsqueeze(-2)
-    e1 = evader_pos.unsqueeze(-2)
-    c0 = hunter_pos_prev.mean(-2)
-    c1 = hunter_pos.mean(-2)
+    """Distances of a step from start and end positions.
+
+    Args:
+        hunter_pos_prev, hunter_pos: ``[3, n, B]``.
+        evader_pos_prev, evader_pos: ``[3, 1, B]``.
+        target: ``[3, 1]`` (or broadcastable).
+    """
+    c0 = hunter_pos_prev.mean(1, keepdim=True)
+    c1 = hunter_pos.mean(1, keepdim=True)
     return StepGeometry(
         hunter_pos_prev=hunter_pos_prev,
         hunter_pos=hunter_pos,
         evader_pos_prev=evader_pos_prev,
         evader_pos=evader_pos,
-        dist_prev=torch.linalg.vector_norm(hunter_pos_prev - e0, dim=-1),
-        dist=torch.linalg.vector_norm(hunter_pos - e1, dim=-1),
+        dist_prev=distance(hunter_pos_prev, evader_pos_prev),
+        dist=distance(hunter_pos, evader_pos),
         centroid_prev=c0,
         centroid=c1,
-        centroid_dist_prev=torch.linalg.vector_norm(c0 - evader_pos_prev, dim=-1),
-        centroid_dist=torch.linalg.vector_norm(c1 - evader_pos, dim=-1),
-        contact_dist=closest_approach(hunter_pos_prev, hunter_pos, e0, e1),
-        target_dist_prev=torch.linalg.vector_norm(evader_pos_prev - target, dim=-1),
-        target_dist=torch.linalg.vector_norm(evader_pos - target, dim=-1),
+        centroid_dist_prev=distance(c0, evader_pos_prev)[0],
+        centroid_dist=distance(c1, evader_pos)[0],
+        contact_dist=closest_approach(hunter_pos_prev, hunter_pos, evader_pos_prev, evader_pos),
+        target_dist_prev=distance(evader_pos_prev, target)[0],
+        target_dist=distance(evader_pos, target)[0],
     )
 
 
@@ -86,21 +94,34 @@ def capture_flags(
     3. contact: some hunter's closest approach during the step < contact_radius.
     """
     centroid_ok = geo.centroid_dist < centroid_radius
-    ring_ok = (geo.dist < ring_radius).all(-1)
-    contact_ok = (geo.contact_dist < contact_radius).any(-1)
+    ring_ok = (geo.dist < ring_radius).all(0)
+    contact_ok = (geo.contact_dist < contact_radius).any(0)
     return centroid_ok, ring_ok, contact_ok
 
 
+def hunter_pairs(n: int, device=None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Indices ``(i, j)`` of every unordered pair of hunters, ``i < j``."""
+    iu = torch.triu_indices(n, n, offset=1, device=device)
+    return iu[0], iu[1]
+
+
 def hunter_collisions(
-    hunter_pos_prev: torch.Tensor, hunter_pos: torch.Tensor, collision_radius: float
+    hunter_pos_prev: torch.Tensor,
+    hunter_pos: torch.Tensor,
+    collision_radius: float,
+    pairs: tuple[torch.Tensor, torch.Tensor] | None = None,
 ) -> torch.Tensor:
-    """``[B]`` bool: two hunters came closer than ``collision_radius`` during the step."""
-    n = hunter_pos.shape[-2]
+    """``[B]`` bool: two hunters came closer than ``collision_radius`` during the step.
+
+    Positions ``[3, n, B]``; ``pairs`` from :func:`hunter_pairs` (computed if omitted).
+    """
+    n = hunter_pos.shape[1]
     if n < 2 or collision_radius <= 0:
-        return torch.zeros(hunter_pos.shape[:-2], dtype=torch.bool, device=hunter_pos.device)
-    d = pairwise_closest_approach(hunter_pos_prev, hunter_pos)
-    iu = torch.triu_indices(n, n, offset=1, device=hunter_pos.device)
-    return (d[..., iu[0], iu[1]] < collision_radius).any(-1)
+        return torch.zeros(hunter_pos.shape[2:], dtype=torch.bool, device=hunter_pos.device)
+    i, j = pairs if pairs is not None else hunter_pairs(n, hunter_pos.device)
+    d = closest_approach(hunter_pos_prev[:, i], hunter_pos[:, i],
+                         hunter_pos_prev[:, j], hunter_pos[:, j])
+    return (d < collision_radius).any(0)
 
 
 def decide_outcome(

@@ -1,0 +1,88 @@
+"""Observation geometry against hand-computed values (paper eq. 22-23, SPEC 2.4)."""
+
+import math
+
+import pytest
+import torch
+
+from rcmac.envs import AUVHuntEnv
+from tests.helpers import eta_row, start_from
+
+
+def rel(dx, dy, dz):
+    dp = math.hypot(dx, dy)
+    return [dy / dp, dx / dp, dp / 500.0, dz / 200.0]
+
+
+def test_scenario_a_observations_by_hand():
+    env = AUVHuntEnv("A", num_envs=2)
+    td = start_from(env, [eta_row(200, 100, 80, psi=0.0, u=1.0, w=0.5, r=0.1)],
+                    eta_row(350, 55, 65, psi=math.pi / 2, u=2.0))
+    h = td["hunters", "observation"][0, 0]
+    expected_h = [200 / 500, 100 / 500, 80 / 200, 0.0, 1.0, 1.0 / 2.7, 0.5, 0.1 / (math.pi / 6)]
+    expected_h += rel(150, -45, -15) + [0.0]
+    assert h.tolist() == pytest.approx(expected_h, abs=1e-6)
+
+    e = td["evader", "observation"][0, 0]
+    expected_e = [350 / 500, 55 / 500, 65 / 200, 1.0, 0.0, 2.0 / 2.5, 0.0, 0.0]
+    expected_e += rel(-150, 45, 15)  # to the hunter
+    expected_e += rel(100 - 350, 502 - 55, 175 - 65)  # to the target T
+    expected_e += [0.0]
+    assert e.tolist() == pytest.approx(expected_e, abs=1e-6)
+
+    state = td["state"][0]
+    assert state.shape == (17,)
+    assert state[:8].tolist() == pytest.approx(expected_h[:8], abs=1e-6)
+    assert state[8:16].tolist() == pytest.approx(expected_e[:8], abs=1e-6)
+    # the physical values stay available
+    assert td["hunters", "eta"][0, 0].tolist() == pytest.approx([200, 100, 80, 0, 1, 0.5, 0.1])
+
+
+def test_slot_order_of_others_in_scenario_b():
+    env = AUVHuntEnv("B", num_envs=1)
+    hunters = [eta_row(100, 100, 50), eta_row(110, 100, 50), eta_row(100, 130, 50),
+               eta_row(100, 100, 90)]
+    td = start_from(env, hunters, eta_row(300, 300, 100))
+    obs = td["hunters", "observation"][0]
+    assert obs.shape == (4, 8 + 4 * 4 + 1)
+    # hunter 1 sees hunter 0, hunter 2, hunter 3, then the evader
+    o1 = obs[1, 8:24].view(4, 4)
+    assert o1[0].tolist() == pytest.approx(rel(-10, 0, 0), abs=1e-6)
+    assert o1[1].tolist() == pytest.approx(rel(-10, 30, 0), abs=1e-6)
+    # hunter 3 is straight above hunter 1's x-y neighbour: d_p = 10, d_z = 40
+    assert o1[2].tolist() == pytest.approx(rel(-10, 0, 40), abs=1e-6)
+    assert o1[3].tolist() == pytest.approx(rel(190, 200, 50), abs=1e-6)
+    # the evader sees the four hunters in order, then T
+    e = td["evader", "observation"][0, 0, 8:].view(-1)
+    assert e[:4].tolist() == pytest.approx(rel(-200, -200, -50), abs=1e-6)
+    assert e[16:20].tolist() == pytest.approx(rel(100 - 300, 502 - 300, 75), abs=1e-6)
+
+
+def test_vertical_neighbour_has_zero_angle():
+    env = AUVHuntEnv("A", num_envs=1)
+    td = start_from(env, [eta_row(100, 100, 50)], eta_row(100, 100, 80))
+    assert td["hunters", "observation"][0, 0, 8:12].tolist() == pytest.approx(
+        [0.0, 1.0, 0.0, 30 / 200], abs=1e-6)
+
+
+def test_time_fraction_counts_steps():
+    env = AUVHuntEnv("A", num_envs=3, max_steps=8)
+    td = env.reset()
+    for k in range(1, 4):
+        td = env.rand_step(td)["next"]
+        assert torch.allclose(td["hunters", "observation"][..., -1], torch.tensor(k / 8))
+        assert torch.allclose(td["evader", "observation"][..., -1], torch.tensor(k / 8))
+        assert torch.allclose(td["state"][..., -1], torch.tensor(k / 8))
+        assert (td["step_count"] == k).all()
+
+
+def test_initial_headings_face_evader_and_target():
+    env = AUVHuntEnv("C", num_envs=1)
+    td = env.reset()
+    h = td["hunters", "eta"][0]
+    e = td["evader", "eta"][0, 0]
+    for i in range(6):
+        expected = math.atan2(e[1] - h[i, 1], e[0] - h[i, 0])
+        assert h[i, 3].item() == pytest.approx(expected, abs=1e-6)
+    assert e[3].item() == pytest.approx(math.atan2(502 - 55, 100 - 350), abs=1e-6)
+    assert (td["hunters", "eta"][..., 4:] == 0).all() and (td["evader", "eta"][..., 4:] == 0).all()
