@@ -46,6 +46,8 @@ class GameParams:
     collision_radius: float = 1.0
 
     def __post_init__(self) -> None:
+        self.box = tuple(float(b) for b in self.box)
+        self.target = tuple(float(t) for t in self.target)
         problems = []
         if len(self.box) != 3 or min(self.box) <= 0:
             problems.append(f"box={self.box}: three positive extents (m)")

@@ -43,10 +43,10 @@ class Scenario:
 
     name: str = "A"
     n_hunters: int = 1
-    hunter_starts: list[tuple[float, float, float]] | None = field(
-        default_factory=lambda: list(_HUNTER_STARTS["A"])
+    hunter_starts: list[list[float]] | None = field(
+        default_factory=lambda: [list(p) for p in _HUNTER_STARTS["A"]]
     )
-    evader_start: tuple[float, float, float] = EVADER_START
+    evader_start: list[float] = field(default_factory=lambda: list(EVADER_START))
     hunter_v_max: float = 2.7
     evader_v_max: float = 2.5
     start_jitter: float = 0.0
@@ -69,6 +69,10 @@ class Scenario:
             )
         if self.start_jitter < 0:
             raise ValueError(f"scenario {self.name!r}: start_jitter must be >= 0")
+        if self.hunter_starts is not None and any(len(p) != 3 for p in self.hunter_starts):
+            raise ValueError(f"scenario {self.name!r}: every hunter start needs (x, y, z)")
+        if len(self.evader_start) != 3:
+            raise ValueError(f"scenario {self.name!r}: evader_start needs (x, y, z)")
 
 
 SCENARIOS = ("A", "B", "C", "random")
@@ -90,7 +94,7 @@ def get_scenario(name: str, n_hunters: int | None = None, **overrides) -> Scenar
         base = dict(
             name=key,
             n_hunters=len(_HUNTER_STARTS[key]),
-            hunter_starts=list(_HUNTER_STARTS[key]),
+            hunter_starts=[list(p) for p in _HUNTER_STARTS[key]],
             hunter_v_max=_HUNTER_V_MAX[key],
         )
     elif key == "random":

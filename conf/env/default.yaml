@@ -1,0 +1,36 @@
+# The batched game (SPEC section 2). Units: metres, seconds, radians.
+num_envs: 64          # games simulated at once
+device: cpu           # or cuda
+compile_step: false   # torch.compile the step's tensor maths (fast at large num_envs)
+game:
+  box: [500.0, 500.0, 200.0]        # x, y, z extent (m)
+  target: [100.0, 502.0, 175.0]     # the evader's escape target T (m)
+  escape_radius: 5.0                # escape within this of T (m)
+  dt: 1.0                           # time step (s)
+  du_max: 0.5                       # forward-speed change per step at action 1 (m/s)
+  dw_max: 0.3                       # vertical-speed change per step at action 1 (m/s)
+  dpsi_max: 0.5235987755982988      # heading change per step at action 1 (rad, pi/6)
+  w_max: 1.0                        # vertical-speed limit (m/s)
+  max_steps: 1024                   # steps before a timeout
+  capture_rule: paper               # paper (three criteria) | contact
+  capture_centroid_radius: 5.0      # criterion 1 (m)
+  capture_ring_radius: 10.0         # criterion 2 (m)
+  capture_contact_radius: 1.0       # criterion 3, closest approach (m)
+  collision_radius: 1.0             # hunter-hunter collision (m)
+reward:
+  encircle_radius: 10.0
+  encircle_reward: 1.0
+  holding_far: 15.0
+  holding_near: 10.0
+  holding_mid_penalty: -0.5
+  holding_near_penalty: -1.0
+  detect_radius: .inf               # the paper's preset is 20
+  hunting_closer: 2.0
+  hunting_team_closer: 1.0
+  hunting_farther: -1.0
+  finish_capture: 100.0
+  finish_fail: -100.0
+  evading_closer: 2.0
+  evading_farther: -1.0
+  hunter_terms: {encircle: 1.0, holding: 1.0, hunting: 1.0, finish: 1.0}
+  evader_terms: {evading: 1.0, opposed: 1.0}
