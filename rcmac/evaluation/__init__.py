@@ -1,0 +1,1 @@
+"""Evaluation of trained and scripted policies: test episodes, metrics and figures."""

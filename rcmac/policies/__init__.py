@@ -1,0 +1,35 @@
+"""Policies that are not learned: scripted hunters and evaders (SPEC 3.3)."""
+
+from rcmac.policies.scripted import (
+    EVADER_POLICIES,
+    HUNTER_POLICIES,
+    EvaderPolicy,
+    HunterPolicy,
+    InterceptHunters,
+    JointPolicy,
+    PotentialFieldEvader,
+    PurePursuitHunters,
+    ScriptedPolicy,
+    StraightToTargetEvader,
+    VehicleLimits,
+    make_scripted_policy,
+    steer,
+    steer_towards,
+)
+
+__all__ = [
+    "EVADER_POLICIES",
+    "HUNTER_POLICIES",
+    "EvaderPolicy",
+    "HunterPolicy",
+    "InterceptHunters",
+    "JointPolicy",
+    "PotentialFieldEvader",
+    "PurePursuitHunters",
+    "ScriptedPolicy",
+    "StraightToTargetEvader",
+    "VehicleLimits",
+    "make_scripted_policy",
+    "steer",
+    "steer_towards",
+]
