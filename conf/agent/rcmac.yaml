@@ -1,0 +1,16 @@
+# RCMAC for one group (SPEC 3.1). Table 1 of the paper: lr 3e-4, gamma 0.97.
+name: rcmac
+lr: 3.0e-4
+gamma: 0.97
+tau: 0.005
+beta: 1.0              # coefficient of log rho - log P
+alpha_init: 0.2        # entropy weight (tuned towards target_entropy unless fixed_alpha)
+fixed_alpha: false
+target_entropy: auto   # -action_dim
+rho_action: fresh      # fresh | buffer: a_i in J_rho
+competitor_mode: paper # paper | adversarial
+num_cells: [256, 256]
+activation: relu
+share_params: true     # one network per group (with an agent id) or one per agent
+grad_clip: 10.0
+frozen: false

@@ -1,0 +1,12 @@
+episodes: 2000
+max_frames: null
+max_minutes: null
+steps_per_batch: 8
+updates_per_batch: 8
+batch_size: 256
+buffer_size: 100000
+warmup_frames: 2048
+checkpoint_every_min: 2.0
+log_every_batches: 10
+progress: true
+num_threads: null

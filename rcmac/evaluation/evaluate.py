@@ -1,0 +1,158 @@
+"""Test episodes (SPEC 4): every game played once, summary numbers and figures.
+
+Evaluation reads policies (from a trainer or a checkpoint), never the trainer's
+internals. ``N`` test episodes are ``N`` games run side by side in one batched
+env, each from the scenario's start, until every one has ended.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from rcmac.envs.rules import Outcome
+from rcmac.evaluation.metrics import Episode, summarize, wilson_interval
+from rcmac.evaluation.trajectories import GameTrajectory, plot_trajectories
+
+GROUPS = ("hunters", "evader")
+
+
+@torch.no_grad()
+def play_test_episodes(env, policy, *, deterministic: bool = True, record: int = 4,
+                       progress: bool = False):
+    """Play each of ``env``'s games once with ``policy``.
+
+    Returns ``(episodes, trajectories)``: one :class:`Episode` per game (in game
+    order) and the :class:`GameTrajectory` of the first ``record`` games.
+    """
+    B = env.num_envs
+    kind = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+    ended = torch.zeros(B, dtype=torch.bool, device=env.device)
+    outcome = torch.zeros(B, dtype=torch.long, device=env.device)
+    steps = torch.zeros(B, dtype=torch.long, device=env.device)
+    sums = {g: torch.zeros(B, device=env.device) for g in GROUPS}
+    k = min(record, B)
+    td = env.reset()
+    path_h = [td.get(("hunters", "eta"))[:k, :, :3].cpu()]
+    path_e = [td.get(("evader", "eta"))[:k, 0, :3].cpu()]
+    with set_exploration_type(kind):
+        for _ in range(env.game.max_steps):
+            td = env.step(policy(td))
+            nxt = td.get("next")
+            live = ~ended
+            for g in GROUPS:
+                sums[g] += torch.where(live, nxt.get((g, "reward")).mean(dim=(-2, -1)), 0.0)
+            done = nxt.get("done").view(B) & live
+            outcome = torch.where(done, nxt.get("outcome").view(B), outcome)
+            steps = torch.where(done, nxt.get("step_count").view(B), steps)
+            path_h.append(nxt.get(("hunters", "eta"))[:k, :, :3].cpu())
+            path_e.append(nxt.get(("evader", "eta"))[:k, 0, :3].cpu())
+            ended |= done
+            if ended.all():
+                break
+            td = env.step_mdp(td)
+    episodes = [
+        Episode(index=b + 1, outcome=int(outcome[b]), steps=int(steps[b]),
+                hunters_reward=float(sums["hunters"][b]), evader_reward=float(sums["evader"][b]))
+        for b in range(B)
+    ]
+    h = torch.stack(path_h, 1).numpy()  # [k, T+1, n, 3]
+    e = torch.stack(path_e, 1).numpy()
+    trajs = [GameTrajectory(h[b, : episodes[b].steps + 1], e[b, : episodes[b].steps + 1],
+                            Outcome(episodes[b].outcome)) for b in range(k)]
+    return episodes, trajs
+
+
+def evaluation_summary(episodes: list[Episode]) -> dict:
+    s = summarize(episodes)
+    n = len(episodes)
+    captured = sum(e.captured for e in episodes)
+    lo, hi = wilson_interval(captured, n)
+    s["capture_rate_ci95"] = [lo, hi]
+    return s
+
+
+def write_evaluation(out_dir: Path, episodes: list[Episode], trajs: list[GameTrajectory],
+                     env, extra: dict | None = None, figures_dir: Path | None = None) -> dict:
+    """``summary.json`` + ``episodes.csv`` in ``out_dir``; trajectory plot in ``figures_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = {**evaluation_summary(episodes), **(extra or {})}
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    with (out_dir / "episodes.csv").open("w") as f:
+        f.write("index,outcome,steps,hunters_reward,evader_reward\n")
+        for e in episodes:
+            f.write(f"{e.index},{e.outcome},{e.steps},{e.hunters_reward:.4f},"
+                    f"{e.evader_reward:.4f}\n")
+    figures_dir = Path(figures_dir) if figures_dir is not None else out_dir
+    if trajs:
+        plot_trajectories(
+            trajs, figures_dir / "trajectories.png", target=env.game.target, box=env.game.box,
+            title=(f"scenario {env.scenario.name}: capture {summary['capture_rate']:.0%} of "
+                   f"{len(episodes)} test episodes"),
+        )
+    return summary
+
+
+def evaluation_policy(env, algos: dict, hunters: str | None = None, evader: str | None = None):
+    """The joint policy for testing: each group's learned policy, or a scripted stand-in."""
+    from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, JointPolicy
+
+    members = {g: a.policy for g, a in algos.items()}
+    for group, name, table in (("hunters", hunters, HUNTER_POLICIES),
+                               ("evader", evader, EVADER_POLICIES)):
+        if name:
+            if name not in table:
+                raise ValueError(f"eval.{group}={name!r}: scripted {group} are "
+                                 f"{', '.join(sorted(table))}")
+            members[group] = table[name].from_env(env)
+    return JointPolicy(members)
+
+
+def evaluate_algorithms(cfg, algos: dict, *, episodes: int, deterministic: bool = True,
+                        hunters: str | None = None, evader: str | None = None,
+                        trajectories: int = 4, seed: int = 12345, device: str = "cpu",
+                        out_dir: Path, figures_dir: Path | None = None) -> dict:
+    """Play ``episodes`` test games with the given group algorithms and write the results."""
+    from rcmac.envs.config import make_env
+
+    torch.manual_seed(seed)
+    env = make_env(cfg.env, cfg.scenario, seed=seed, num_envs=int(episodes), device=device,
+                   compile_step=False)
+    policy = evaluation_policy(env, algos, hunters, evader)
+    eps, trajs = play_test_episodes(env, policy, deterministic=deterministic, record=trajectories)
+    opponents = {"hunters": hunters or algos["hunters"].name,
+                 "evader": evader or algos["evader"].name}
+    return write_evaluation(out_dir, eps, trajs, env, figures_dir=figures_dir, extra={
+        "scenario": env.scenario.name, "players": opponents, "deterministic": deterministic,
+        "seed": seed})
+
+
+def evaluate_checkpoint(checkpoint: str | Path, *, episodes: int = 500, out_dir=None,
+                        figures_dir=None, device: str = "cpu", **kwargs) -> dict:
+    """Rebuild both groups from a checkpoint and play test episodes (``rcmac-eval``)."""
+    from omegaconf import OmegaConf
+
+    from rcmac.envs.config import make_env
+    from rcmac.training.checkpoint import load_checkpoint
+    from rcmac.training.trainer import build_algorithms
+
+    state = load_checkpoint(checkpoint, map_location=device)
+    cfg = OmegaConf.create(state["config"])
+    probe = make_env(cfg.env, cfg.scenario, num_envs=1, device=device, compile_step=False)
+    algo_cfg = OmegaConf.to_container(cfg.algo, resolve=True)
+    for g in algo_cfg:
+        algo_cfg[g].pop("checkpoint", None)  # the weights come from this checkpoint
+    algos = build_algorithms(algo_cfg, probe, device)
+    for g, a in algos.items():
+        a.load_state_dict(state["algorithms"][g])
+    run_dir = Path(state["path"]).resolve().parent.parent
+    if out_dir is None:
+        tag = "_".join(f"{g}-{kwargs[g]}" for g in GROUPS if kwargs.get(g))
+        out_dir = run_dir / ("eval" if not tag else f"eval_{tag}")
+    out_dir = Path(out_dir)
+    return evaluate_algorithms(cfg, algos, episodes=episodes, device=device, out_dir=out_dir,
+                               figures_dir=figures_dir or out_dir, **kwargs)

@@ -1,0 +1,1 @@
+"""Competitive training: one algorithm per group, collector, replay, checkpoints."""

@@ -1,0 +1,277 @@
+"""One learner per group: the algorithm interface, its registry, RCMAC and scripted play.
+
+An :class:`Algorithm` owns everything one group needs to act and learn: its policy
+(a ``TensorDictModuleBase`` reading ``(group, "observation")`` and writing
+``(group, "action")``), its loss, one optimiser per network and the target
+updates. The trainer owns the env, the collector and the replay buffers, and
+calls :meth:`Algorithm.update` with minibatches of this group's transitions.
+
+An algorithm is a class with a ``name``, a config dataclass ``config_class`` and
+``__init__(spec, cfg, device)``; :func:`register_algorithm` adds it to the
+registry, and plugins are discovered from the ``rcmac.algorithms`` entry-point
+group (see ``docs/extending.md``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from typing import Any, ClassVar
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torch import nn
+from torchrl.objectives import SoftUpdate
+
+from rcmac.modules import (
+    CompetitorModel,
+    CompetitorPrior,
+    ConditionalActor,
+    RCMACPolicy,
+    TwinQCritic,
+    opponent_mask,
+)
+from rcmac.objectives import RCMACLoss
+
+
+@dataclass
+class GroupSpec:
+    """What an algorithm needs to know about its group and the game."""
+
+    group: str
+    n_agents: int
+    observation_dim: int
+    action_dim: int
+    state_dim: int
+    group_sizes: dict[str, int]
+
+    @property
+    def other_action_dim(self) -> int:
+        return (sum(self.group_sizes.values()) - 1) * self.action_dim
+
+    @property
+    def opponent_mask(self) -> torch.Tensor:
+        return opponent_mask(self.group_sizes, self.group, self.action_dim)
+
+    @classmethod
+    def from_env(cls, env, group: str) -> GroupSpec:
+        obs = env.observation_spec[group, "observation"].shape
+        return cls(
+            group=group, n_agents=obs[-2], observation_dim=obs[-1],
+            action_dim=env.full_action_spec[group, "action"].shape[-1],
+            state_dim=env.observation_spec["state"].shape[-1],
+            group_sizes={"hunters": env.n_hunters, "evader": 1},
+        )
+
+
+class Algorithm(nn.Module):
+    """Base class of a group's learner. Subclasses set ``name`` and ``config_class``."""
+
+    name: ClassVar[str] = ""
+    config_class: ClassVar[type] = object
+    #: per-agent keys the policy writes beside the action that the replay should keep
+    extra_keys: ClassVar[tuple[str, ...]] = ()
+    learns: bool = True
+
+    def __init__(self, spec: GroupSpec, cfg: Any, device: torch.device):
+        super().__init__()
+        self.spec, self.cfg, self.device = spec, cfg, torch.device(device)
+
+    policy: TensorDictModuleBase
+
+    def update(self, batch: TensorDictBase) -> dict[str, float]:
+        """One gradient step on a minibatch of this group's transitions; returns metrics."""
+        raise NotImplementedError
+
+    def after_collection(self, buffer) -> dict[str, float]:
+        """Hook after each collected batch (e.g. fit a prior on a window of the buffer)."""
+        return {}
+
+
+ALGORITHMS: dict[str, type[Algorithm]] = {}
+
+
+def register_algorithm(cls: type[Algorithm]) -> type[Algorithm]:
+    """Class decorator: make ``cls`` available as ``algo=<cls.name>``."""
+    if not cls.name:
+        raise ValueError(f"{cls.__name__} needs a non-empty `name`")
+    ALGORITHMS[cls.name] = cls
+    return cls
+
+
+def _load_plugins() -> None:
+    for ep in entry_points(group="rcmac.algorithms"):
+        if ep.name not in ALGORITHMS:
+            cls = ep.load()
+            ALGORITHMS.setdefault(getattr(cls, "name", ep.name) or ep.name, cls)
+
+
+def algorithm_class(name: str) -> type[Algorithm]:
+    if name not in ALGORITHMS:
+        _load_plugins()
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; available: {', '.join(sorted(ALGORITHMS))}"
+                         " (plugins register in the 'rcmac.algorithms' entry-point group)")
+    return ALGORITHMS[name]
+
+
+def parse_algo_config(cfg: Mapping | DictConfig, group: str):
+    """Validate a group's algorithm config against its algorithm's schema.
+
+    Unknown keys and wrong types fail here with the key named.
+    """
+    raw = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    name = raw.get("name")
+    if not name:
+        raise ValueError(f"algo for group {group!r} needs a `name` (e.g. rcmac)")
+    cls = algorithm_class(name)
+    schema = OmegaConf.structured(cls.config_class)
+    try:
+        merged = OmegaConf.merge(schema, raw)
+    except Exception as err:  # omegaconf's messages name the key
+        raise ValueError(f"algo config for group {group!r} ({name}): {err}") from err
+    return cls, OmegaConf.to_object(merged)
+
+
+def build_algorithm(cfg: Mapping | DictConfig, spec: GroupSpec, device, env=None) -> Algorithm:
+    cls, parsed = parse_algo_config(cfg, spec.group)
+    if getattr(cls, "needs_env", False):
+        return cls(spec, parsed, device, env=env)
+    return cls(spec, parsed, device)
+
+
+# ------------------------------------------------------------------------- RCMAC
+@dataclass
+class RCMACConfig:
+    """RCMAC hyperparameters for one group (SPEC 3.1, paper Table 1 where it has them)."""
+
+    name: str = "rcmac"
+    lr: float = 3e-4
+    gamma: float = 0.97
+    tau: float = 0.005
+    beta: float = 1.0
+    alpha_init: float = 0.2
+    fixed_alpha: bool = False
+    target_entropy: Any = "auto"
+    rho_action: str = "fresh"
+    competitor_mode: str = "paper"
+    num_cells: list[int] = field(default_factory=lambda: [256, 256])
+    activation: str = "relu"
+    share_params: bool = True
+    grad_clip: float | None = 10.0
+    frozen: bool = False
+
+    def __post_init__(self):
+        if self.lr <= 0:
+            raise ValueError(f"lr={self.lr}: must be > 0")
+        if not 0 < self.gamma <= 1:
+            raise ValueError(f"gamma={self.gamma}: must be in (0, 1]")
+        if not 0 < self.tau <= 1:
+            raise ValueError(f"tau={self.tau}: must be in (0, 1]")
+        if not self.num_cells or min(self.num_cells) < 1:
+            raise ValueError(f"num_cells={self.num_cells}: positive layer widths")
+
+
+@register_algorithm
+class RCMAC(Algorithm):
+    """RCMAC for one group: conditional actor, competitor model, prior, twin critics."""
+
+    name = "rcmac"
+    config_class = RCMACConfig
+    extra_keys = ("predicted_other_action",)
+
+    def __init__(self, spec: GroupSpec, cfg: RCMACConfig, device):
+        super().__init__(spec, cfg, device)
+        net = dict(share_params=cfg.share_params, num_cells=tuple(cfg.num_cells),
+                   activation=cfg.activation)
+        o, a, oa, n = spec.observation_dim, spec.action_dim, spec.other_action_dim, spec.n_agents
+        actor = ConditionalActor(o, a, oa, n, **net).to(device)
+        competitor = CompetitorModel(o, oa, n, **net).to(device)
+        prior = CompetitorPrior(o, oa, n, **net).to(device)
+        critic = TwinQCritic(spec.state_dim, a, oa, n, **net).to(device)
+        self.loss = RCMACLoss(
+            actor, competitor, prior, critic, group=spec.group, gamma=cfg.gamma, beta=cfg.beta,
+            alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
+            target_entropy=cfg.target_entropy, rho_action=cfg.rho_action,
+            competitor_mode=cfg.competitor_mode, opponent_mask=spec.opponent_mask,
+        ).to(device)
+        self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
+        self.policy = RCMACPolicy(actor, competitor, group=spec.group)
+        self.learns = not cfg.frozen
+        groups = {
+            "actor": self.loss.actor_network_params,
+            "competitor": self.loss.competitor_network_params,
+            "prior": self.loss.prior_network_params,
+            "qvalue": self.loss.qvalue_network_params,
+        }
+        self.optimizers = {
+            k: torch.optim.Adam(list(p.values(True, True)), lr=cfg.lr) for k, p in groups.items()
+        }
+        self._param_groups = {k: list(p.values(True, True)) for k, p in groups.items()}
+        if not cfg.fixed_alpha:
+            self.optimizers["alpha"] = torch.optim.Adam([self.loss.log_alpha], lr=cfg.lr)
+            self._param_groups["alpha"] = [self.loss.log_alpha]
+
+    def update(self, batch: TensorDictBase) -> dict[str, float]:
+        out = self.loss(batch)
+        losses = [out[k] for k in out.keys() if k.startswith("loss_")]
+        for opt in self.optimizers.values():
+            opt.zero_grad(set_to_none=True)
+        # each term reaches only its own parameters, so one backward serves them all
+        torch.stack(losses).sum().backward()
+        if self.cfg.grad_clip:
+            for params in self._param_groups.values():
+                torch.nn.utils.clip_grad_norm_(params, self.cfg.grad_clip)
+        for opt in self.optimizers.values():
+            opt.step()
+        self.target_updater.step()
+        return {k: v.detach() for k, v in out.items()}
+
+    def optimizer_state(self) -> dict:
+        return {k: o.state_dict() for k, o in self.optimizers.items()}
+
+    def load_optimizer_state(self, state: dict) -> None:
+        for k, o in self.optimizers.items():
+            if k in state:
+                o.load_state_dict(state[k])
+
+
+# ---------------------------------------------------------------------- scripted
+@dataclass
+class ScriptedConfig:
+    """A hand-written policy for the group (no learning): see ``docs/baselines.md``."""
+
+    name: str = "scripted"
+    policy: str = "intercept"  # hunters: pursuit | intercept; evader: straight | potential
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+@register_algorithm
+class Scripted(Algorithm):
+    """Plays a scripted policy from :mod:`rcmac.policies`; never learns."""
+
+    name = "scripted"
+    config_class = ScriptedConfig
+    needs_env = True
+    learns = False
+
+    def __init__(self, spec: GroupSpec, cfg: ScriptedConfig, device, env=None):
+        super().__init__(spec, cfg, device)
+        from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES
+
+        table = HUNTER_POLICIES if spec.group == "hunters" else EVADER_POLICIES
+        if cfg.policy not in table:
+            raise ValueError(f"scripted policy {cfg.policy!r} for {spec.group}: choose one of "
+                             f"{sorted(table)}")
+        self.policy = table[cfg.policy].from_env(env, **dict(cfg.kwargs))
+
+    def update(self, batch):  # pragma: no cover - never called: learns is False
+        return {}
+
+
+def config_fields(cls: type[Algorithm]) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls.config_class)]

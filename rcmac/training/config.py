@@ -1,0 +1,107 @@
+"""Dataclass schemas of the training job's config, registered in Hydra's ConfigStore.
+
+``conf/config.yaml`` starts from :class:`Config` (stored as ``config_schema``), so a
+mistyped or unknown key anywhere fails with Hydra's message before anything runs.
+The per-group algorithm configs are validated against each algorithm's own
+schema when the algorithm is built (:func:`rcmac.training.algorithms.parse_algo_config`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+
+from rcmac.envs.config import EnvConfig, ScenarioConfig
+
+
+@dataclass
+class TrainConfig:
+    """How long and how hard to train (both groups at once)."""
+
+    episodes: int = 2000  # stop after this many finished training episodes
+    max_frames: int | None = None  # or after this many env frames (games x steps)
+    max_minutes: float | None = None  # or after this much wall time
+    steps_per_batch: int = 8  # env steps per collected batch (x num_envs frames)
+    updates_per_batch: int = 8  # gradient updates per group per collected batch
+    batch_size: int = 256  # minibatch (paper Table 1)
+    buffer_size: int = 100_000  # transitions per group (the paper prints 1024)
+    warmup_frames: int = 2048  # transitions in the buffer before the first update
+    checkpoint_every_min: float = 2.0
+    log_every_batches: int = 10
+    progress: bool = True
+    num_threads: int | None = None  # torch intra-op threads (None: torch's default)
+
+    def __post_init__(self):
+        for name in ("episodes", "steps_per_batch", "batch_size", "buffer_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"train.{name}={getattr(self, name)}: must be >= 1")
+        if self.updates_per_batch < 0:
+            raise ValueError(f"train.updates_per_batch={self.updates_per_batch}: must be >= 0")
+
+
+@dataclass
+class EvalConfig:
+    """The test episodes after training, and ``rcmac-eval``."""
+
+    episodes: int = 500
+    deterministic: bool = True  # act with the policies' means
+    hunters: str | None = None  # replace the hunters by a scripted policy: pursuit | intercept
+    evader: str | None = None  # replace the evader by a scripted policy: straight | potential
+    trajectories: int = 4  # games drawn in figures/trajectories.png
+    seed: int = 12345
+
+
+@dataclass
+class LoggerConfig:
+    """CSV always; wandb when ``backend: wandb`` (offline unless ``mode: online``)."""
+
+    backend: str = "csv"
+    project: str = "rcmac"
+    entity: str | None = None
+    mode: str = "offline"
+    run_name: str | None = None
+    tags: list[str] = field(default_factory=list)
+
+    def __post_init__(self):
+        if self.backend not in ("csv", "wandb"):
+            raise ValueError(f"logger.backend={self.backend!r}: csv or wandb")
+        if self.mode not in ("offline", "online", "disabled"):
+            raise ValueError(f"logger.mode={self.mode!r}: offline, online or disabled")
+
+
+@dataclass
+class Config:
+    """The whole job: ``rcmac-train`` composes it from ``conf/``."""
+
+    seed: int = 0
+    device: str = "cpu"
+    run_dir: str = "."
+    env: EnvConfig = field(default_factory=EnvConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    algo: dict[str, Any] = field(default_factory=dict)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+
+
+@dataclass
+class EvalJobConfig:
+    """``rcmac-eval checkpoint=PATH episodes=500``."""
+
+    checkpoint: str = "???"
+    episodes: int = 500
+    deterministic: bool = True
+    hunters: str | None = None
+    evader: str | None = None
+    trajectories: int = 4
+    seed: int = 12345
+    out_dir: str | None = None  # default: <run>/eval next to the checkpoint's run
+    device: str = "cpu"
+
+
+def register_configs() -> None:
+    cs = ConfigStore.instance()
+    cs.store(name="config_schema", node=Config)
+    cs.store(name="eval_schema", node=EvalJobConfig)

@@ -1,0 +1,92 @@
+"""Per-group metrics to CSV (always) and to wandb (optional, offline by default)."""
+
+from __future__ import annotations
+
+import csv
+import math
+import warnings
+from pathlib import Path
+from typing import Any
+
+
+class CSVWriter:
+    """Appends rows to a CSV file; new columns are added by rewriting the header."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.fields: list[str] = []
+        self.rows: list[dict[str, Any]] = []
+
+    def write(self, row: dict[str, Any]) -> None:
+        self.rows.append(row)
+        new = [k for k in row if k not in self.fields]
+        if new or not self.path.exists():
+            self.fields += new
+            with self.path.open("w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=self.fields)
+                w.writeheader()
+                w.writerows(self.rows)
+        else:
+            with self.path.open("a", newline="") as f:
+                csv.DictWriter(f, fieldnames=self.fields).writerow(row)
+
+
+class MetricsLogger:
+    """``metrics/train.csv`` (one row per log step), ``metrics/episodes.csv`` (one per episode).
+
+    With ``backend="wandb"`` the same scalars go to a wandb run (``mode="offline"``
+    needs no account or network). If wandb fails, training goes on with CSV and
+    says so once.
+    """
+
+    def __init__(self, run_dir: Path, cfg, config_dict: dict | None = None):
+        self.run_dir = Path(run_dir)
+        self.train = CSVWriter(self.run_dir / "metrics" / "train.csv")
+        self.episodes = CSVWriter(self.run_dir / "metrics" / "episodes.csv")
+        self.wandb_run = None
+        self.run_id = None
+        if cfg.backend == "wandb" and cfg.mode != "disabled":
+            try:
+                import wandb
+
+                self.wandb_run = wandb.init(
+                    project=cfg.project, entity=cfg.entity, mode=cfg.mode, name=cfg.run_name,
+                    tags=list(cfg.tags), dir=str(self.run_dir), config=config_dict,
+                    settings=wandb.Settings(init_timeout=30, silent=True),
+                )
+                self.run_id = self.wandb_run.id
+            except Exception as err:  # never let logging stop training
+                warnings.warn(f"wandb could not start ({type(err).__name__}: {err}); "
+                              "logging to CSV only", stacklevel=2)
+                self.wandb_run = None
+
+    def log(self, row: dict[str, Any], step: int) -> None:
+        clean = {k: (float(v) if hasattr(v, "item") else v) for k, v in row.items()}
+        self.train.write(clean)
+        self._wandb({k: v for k, v in clean.items() if _is_number(v)}, step)
+
+    def log_episodes(self, rows: list[dict[str, Any]]) -> None:
+        for r in rows:
+            self.episodes.write(r)
+
+    def _wandb(self, data: dict, step: int) -> None:
+        if self.wandb_run is None:
+            return
+        try:
+            self.wandb_run.log(data, step=step)
+        except Exception as err:
+            warnings.warn(f"wandb logging failed ({type(err).__name__}: {err}); "
+                          "continuing with CSV only", stacklevel=2)
+            self.wandb_run = None
+
+    def finish(self) -> None:
+        if self.wandb_run is not None:
+            try:
+                self.wandb_run.finish()
+            except Exception:  # pragma: no cover
+                pass
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v))

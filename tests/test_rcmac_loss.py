@@ -1,0 +1,365 @@
+"""RCMACLoss: each term against its formula, gradient isolation, keys, state, target updates."""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torch.distributions import Normal
+from torchrl.objectives import SoftUpdate
+
+from rcmac.modules import (
+    CompetitorModel,
+    CompetitorPrior,
+    ConditionalActor,
+    TwinQCritic,
+    opponent_mask,
+)
+from rcmac.objectives import RCMACLoss
+
+SIZES = {"hunters": 2, "evader": 1}
+N, OBS, ACT, OTHER, STATE, B = 2, 5, 3, 6, 7, 6
+GROUPS_OF_PARAMS = ("actor_network", "competitor_network", "prior_network", "qvalue_network")
+
+
+@pytest.fixture(autouse=True)
+def _quiet_target_warning():
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="No target network updater")
+        yield
+
+
+def make_nets(share=False, seed=0):
+    torch.manual_seed(seed)
+    kw = dict(share_params=share, num_cells=(16, 16))
+    return (ConditionalActor(OBS, ACT, OTHER, N, **kw), CompetitorModel(OBS, OTHER, N, **kw),
+            CompetitorPrior(OBS, OTHER, N, **kw), TwinQCritic(STATE, ACT, OTHER, N, **kw))
+
+
+def make_loss(share=False, seed=0, **kw):
+    kw.setdefault("group", "hunters")
+    kw.setdefault("opponent_mask", opponent_mask(SIZES, "hunters", ACT))
+    nets = make_nets(share, seed)
+    return RCMACLoss(*nets, **kw), nets
+
+
+def make_batch(batch=(B,), group="hunters", seed=1, terminated=None):
+    g = torch.Generator().manual_seed(seed)
+
+    def u(*s):  # actions well inside (-1, 1)
+        return (torch.rand(*s, generator=g) * 1.8 - 0.9)
+
+    def r(*s):
+        return torch.randn(*s, generator=g)
+
+    if terminated is None:
+        terminated = torch.rand(*batch, N, 1, generator=g) < 0.3
+    return TensorDict({
+        group: {"observation": r(*batch, N, OBS), "action": u(*batch, N, ACT),
+                "other_action": u(*batch, N, OTHER)},
+        "state": r(*batch, STATE),
+        "next": {group: {"observation": r(*batch, N, OBS), "reward": r(*batch, N, 1),
+                         "terminated": terminated},
+                 "state": r(*batch, STATE)},
+    }, batch_size=list(batch))
+
+
+def fix_noise(loss, batch=(B,), seed=2):
+    g = torch.Generator().manual_seed(seed)
+    noise = {"competitor": torch.randn(*batch, N, OTHER, generator=g),
+             "actor": torch.randn(*batch, N, ACT, generator=g),
+             "next_competitor": torch.randn(*batch, N, OTHER, generator=g),
+             "next_actor": torch.randn(*batch, N, ACT, generator=g)}
+    loss._draw_noise = lambda *a, **k: noise
+    return noise
+
+
+def perturb_online_critic(loss):
+    """Make online and target critics differ (the target is a copy at construction)."""
+    with torch.no_grad():
+        for p in loss.qvalue_network_params.values(True, True):
+            p.add_(0.1 * torch.randn_like(p))
+
+
+# ------------------------------------------------------------ plain-torch reference
+
+
+def lp_tanh(u, loc, log_std):
+    """log p(tanh(u)) with torch.distributions and the naive Jacobian (fine for moderate u)."""
+    base = Normal(loc, log_std.exp()).log_prob(u).sum(-1, keepdim=True)
+    return base - torch.log(1 - torch.tanh(u) ** 2).sum(-1, keepdim=True)
+
+
+def reference(loss, nets, td, noise, *, rho_action="fresh"):
+    actor, rho, prior, critic = nets
+    alpha, beta, gamma = loss.alpha, loss.beta, loss.gamma
+    h, nx = td["hunters"], td["next"]
+    obs, act, other, state = h["observation"], h["action"], h["other_action"], td["state"]
+    with torch.no_grad():  # eq. 11-12
+        loc_r, ls_r = rho(nx["hunters", "observation"])
+        u = loc_r + ls_r.exp() * noise["next_competitor"]
+        loc_p, ls_p = prior(nx["hunters", "observation"])
+        log_ratio = lp_tanh(u, loc_r, ls_r) - lp_tanh(u, loc_p, ls_p)
+        loc_a, ls_a = actor(nx["hunters", "observation"], torch.tanh(u))
+        v = loc_a + ls_a.exp() * noise["next_actor"]
+        target = {k: t.detach() for k, t in loss.target_qvalue_network_params.flatten_keys(".").items()}
+        q_t = torch.func.functional_call(critic, target, (nx["state"], torch.tanh(v), torch.tanh(u)))
+        V = q_t.min(0).values - alpha * lp_tanh(v, loc_a, ls_a) - beta * log_ratio
+        y = nx["hunters", "reward"] + gamma * (1 - nx["hunters", "terminated"].float()) * V
+    q = critic(state, act, other)
+    j_q = (0.5 * (q - y) ** 2).sum(0).mean()
+    # eq. 15-16, one draw of â and a_i
+    loc_r, ls_r = rho(obs)
+    u = loc_r + ls_r.exp() * noise["competitor"]
+    a_hat = torch.tanh(u)
+    loc_p, ls_p = prior(obs)
+    log_ratio = lp_tanh(u, loc_r, ls_r) - lp_tanh(u, loc_p, ls_p)
+    loc_a, ls_a = actor(obs, a_hat.detach())
+    v = loc_a + ls_a.exp() * noise["actor"]
+    log_pi = lp_tanh(v, loc_a, ls_a)
+    j_pi = (alpha * log_pi - critic(state, torch.tanh(v), a_hat.detach()).min(0).values).mean()
+    loc_a2, ls_a2 = actor(obs, a_hat)
+    if rho_action == "fresh":
+        v2 = loc_a2 + ls_a2.exp() * noise["actor"]
+        a_i, log_pi2 = torch.tanh(v2), lp_tanh(v2, loc_a2, ls_a2)
+    else:
+        a_i, log_pi2 = act, lp_tanh(torch.atanh(act), loc_a2, ls_a2)
+    j_rho = (beta * log_ratio - critic(state, a_i, a_hat).min(0).values + alpha * log_pi2).mean()
+    # J_P
+    loc_p, ls_p = prior(obs)
+    j_p = -lp_tanh(torch.atanh(other), loc_p, ls_p).mean()
+    j_alpha = -(loss.log_alpha * (log_pi.detach() + loss.target_entropy)).mean()
+    return {"loss_qvalue": j_q, "loss_actor": j_pi, "loss_competitor": j_rho, "loss_prior": j_p,
+            "loss_alpha": j_alpha, "entropy": -log_pi.detach().mean(),
+            "competitor_mse": ((torch.tanh(loc_r) - other) ** 2).detach().mean(),
+            "competitor_opponent_mse": ((torch.tanh(loc_r) - other)[..., -ACT:] ** 2).detach().mean(),
+            "competitor_error": (torch.tanh(loc_r) - other).detach().mean()}
+
+
+@pytest.mark.parametrize("share", [False, True])
+@pytest.mark.parametrize("rho_action", ["fresh", "buffer"])
+def test_losses_match_formulas(share, rho_action):
+    loss, nets = make_loss(share, rho_action=rho_action, gamma=0.9, beta=0.7, alpha_init=0.3)
+    perturb_online_critic(loss)
+    td = make_batch()
+    assert td["next", "hunters", "terminated"].any() and not td["next", "hunters", "terminated"].all()
+    noise = fix_noise(loss)
+    out = loss(td)
+    ref = reference(loss, nets, td, noise, rho_action=rho_action)
+    for key, value in ref.items():
+        torch.testing.assert_close(out[key], value.detach(), rtol=1e-4, atol=1e-5, msg=key)
+    # and the gradients of J_rho (through Q, pi and P) match the plain-torch version
+    _, rho, _, _ = nets
+    g_loss = torch.autograd.grad(out["loss_competitor"], list(rho.parameters()))
+    g_ref = torch.autograd.grad(ref["loss_competitor"], list(rho.parameters()))
+    for a, b in zip(g_loss, g_ref, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+
+
+def _grads_by_group(loss):
+    groups = {}
+    for name, p in loss.named_parameters():
+        group = name.split(".")[0].removesuffix("_params")
+        touched = p.grad is not None and bool(p.grad.abs().sum() > 0)
+        groups[group] = groups.get(group, False) or touched
+    return groups
+
+
+@pytest.mark.parametrize("share", [False, True])
+@pytest.mark.parametrize("mode", ["paper", "adversarial"])
+@pytest.mark.parametrize("rho_action", ["fresh", "buffer"])
+def test_gradient_isolation(share, mode, rho_action):
+    loss, _ = make_loss(share, competitor_mode=mode, rho_action=rho_action)
+    td = make_batch()
+    own = {"loss_qvalue": "qvalue_network", "loss_actor": "actor_network",
+           "loss_competitor": "competitor_network", "loss_prior": "prior_network",
+           "loss_alpha": "log_alpha"}
+    for key, group in own.items():
+        loss.zero_grad(set_to_none=True)
+        loss(td)[key].backward()
+        touched = _grads_by_group(loss)
+        assert touched[group], f"{key} does not reach {group}"
+        others = [g for g, t in touched.items() if t and g != group]
+        assert not others, f"{key} also reaches {others}"
+        for p in loss.target_qvalue_network_params.values(True, True):
+            assert p.grad is None and not p.requires_grad
+
+
+def test_adversarial_flips_the_opponent_slice_only():
+    # with beta = 0, J_rho is minus agent i's soft value: an all-opponent mask flips its gradient
+    td = make_batch()
+    grads = {}
+    for mode, mask in (("paper", None), ("adversarial", torch.ones(OTHER, dtype=torch.bool))):
+        loss, (_, rho, _, _) = make_loss(competitor_mode=mode, beta=0.0, opponent_mask=mask)
+        fix_noise(loss)
+        out = loss(td)
+        grads[mode] = torch.autograd.grad(out["loss_competitor"], list(rho.parameters()))
+        grads[mode + "_value"] = out["loss_competitor"].detach()
+    torch.testing.assert_close(grads["paper_value"], grads["adversarial_value"])
+    for a, b in zip(grads["paper"], grads["adversarial"], strict=True):
+        torch.testing.assert_close(a, -b)
+
+
+def test_adversarial_partial_mask_matches_surrogate():
+    loss, (actor, rho, prior, critic) = make_loss(competitor_mode="adversarial", beta=0.5,
+                                                  alpha_init=0.2)
+    td = make_batch()
+    noise = fix_noise(loss)
+    g_loss = torch.autograd.grad(loss(td)["loss_competitor"], list(rho.parameters()))
+    obs, state = td["hunters", "observation"], td["state"]
+    m = opponent_mask(SIZES, "hunters", ACT)  # the evader's 3 components
+
+    def soft_value(x):  # Q(s, a_i(x), x) - alpha log pi(a_i(x) | o, x)
+        loc_a, ls_a = actor(obs, x)
+        v = loc_a + ls_a.exp() * noise["actor"]
+        return critic(state, torch.tanh(v), x).min(0).values - loss.alpha * lp_tanh(v, loc_a, ls_a)
+
+    loc_r, ls_r = rho(obs)
+    u = loc_r + ls_r.exp() * noise["competitor"]
+    a_hat = torch.tanh(u)
+    loc_p, ls_p = prior(obs)
+    kl = lp_tanh(u, loc_r, ls_r) - lp_tanh(u, loc_p, ls_p)
+    # cooperators' slice ascends the soft value, the opponents' slice descends it
+    surrogate = (0.5 * kl - soft_value(torch.where(m, a_hat.detach(), a_hat))
+                 + soft_value(torch.where(m, a_hat, a_hat.detach()))).mean()
+    g_ref = torch.autograd.grad(surrogate, list(rho.parameters()))
+    for a, b in zip(g_loss, g_ref, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+
+
+def test_input_tensordict_not_modified():
+    loss, _ = make_loss()
+    td = make_batch()
+    td["hunters", "predicted_other_action"] = torch.zeros(B, N, OTHER)
+    before = td.clone()
+    out = loss(td)
+    assert set(td.keys(True, True)) == set(before.keys(True, True))
+    for key in before.keys(True, True):
+        torch.testing.assert_close(td[key], before[key])
+    assert "predicted_other_action_mse" in out.keys()
+
+
+def test_set_keys_and_root_level_reward():
+    loss, _ = make_loss(group=None)
+    assert loss.tensor_keys.observation == "observation"
+    loss.set_keys(observation=("evader", "obs"), action=("evader", "act"),
+                  other_action=("evader", "a_others"), reward=("evader", "r"),
+                  terminated="terminated", state="global_state")
+    td = make_batch()
+    h, nx = td["hunters"], td["next"]
+    renamed = TensorDict({
+        "evader": {"obs": h["observation"], "act": h["action"], "a_others": h["other_action"]},
+        "global_state": td["state"],
+        "next": {"evader": {"obs": nx["hunters", "observation"], "r": nx["hunters", "reward"]},
+                 "terminated": torch.zeros(B, 1, dtype=torch.bool),  # root-level [B, 1]
+                 "global_state": nx["state"]},
+    }, batch_size=[B])
+    out = loss(renamed)
+    assert torch.isfinite(out["loss_qvalue"])
+    assert ("next", "evader", "obs") in loss.in_keys
+    with pytest.raises(ValueError, match="not an accepted tensordict key"):
+        loss.set_keys(bogus="x")
+    grouped, _ = make_loss(group="hunters")
+    assert grouped.tensor_keys.other_action == ("hunters", "other_action")
+    assert grouped.tensor_keys.state == "state"
+
+
+def test_state_dict_round_trip():
+    loss, _ = make_loss(seed=0)
+    perturb_online_critic(loss)
+    with torch.no_grad():
+        loss.log_alpha.fill_(-0.7)
+    other, (actor2, *_) = make_loss(seed=5)
+    sd = loss.state_dict()
+    assert any(k.startswith("target_qvalue_network_params") for k in sd)
+    assert "log_alpha" in sd
+    other.load_state_dict(sd)
+    td = make_batch()
+    noise = fix_noise(loss)
+    other._draw_noise = lambda *a, **k: noise
+    a, b = loss(td), other(td)
+    for key in a.keys():
+        torch.testing.assert_close(a[key], b[key], msg=key)
+    # the stateful actor (used by the policy) follows the loaded parameters
+    torch.testing.assert_close(actor2.net.layers[0].weight,
+                               loss.actor_network_params["net", "layers", "0", "weight"])
+
+
+def test_soft_update_moves_targets():
+    loss, _ = make_loss()
+    updater = SoftUpdate(loss, tau=0.5)
+    before = loss.target_qvalue_network_params.clone()
+    perturb_online_critic(loss)
+    updater.step()
+    for key, t in loss.target_qvalue_network_params.items(True, True):
+        online = loss.qvalue_network_params[key]
+        torch.testing.assert_close(t, 0.5 * before[key] + 0.5 * online.detach())
+
+
+def test_fixed_alpha_options_and_reduction():
+    loss, _ = make_loss(fixed_alpha=True, alpha_init=0.5, prior_in_forward=False)
+    td = make_batch()
+    out = loss(td)
+    assert "loss_alpha" not in out.keys() and "loss_prior" not in out.keys()
+    assert "log_alpha" not in dict(loss.named_parameters())
+    assert float(out["alpha"]) == pytest.approx(0.5)
+    loss.set_alpha(2.0)
+    assert float(loss.alpha) == pytest.approx(2.0)
+    assert torch.isfinite(loss.prior_loss(make_batch(batch=(3,), seed=9)))
+    mean_loss, _ = make_loss()
+    sum_loss, _ = make_loss(reduction="sum")
+    noise = fix_noise(mean_loss)
+    sum_loss._draw_noise = lambda *a, **k: noise
+    torch.testing.assert_close(sum_loss(td)["loss_prior"], mean_loss(td)["loss_prior"] * B * N)
+
+
+def test_batch_shapes_nan_safety_and_saturated_actions():
+    loss, _ = make_loss()
+    out = loss(make_batch(batch=(3, 4)))  # two batch dimensions
+    assert all(v.shape == () for v in out.values())
+    td = make_batch()
+    term = td["next", "hunters", "terminated"]
+    term[0] = True  # game 0 over: its next observation may be garbage
+    td["next", "hunters", "observation"][0] = float("nan")
+    td["hunters", "action"][1] = 1.0  # saturated buffer actions
+    td["hunters", "other_action"][1] = -1.0
+    buffer_loss, _ = make_loss(rho_action="buffer")
+    for mod in (loss, buffer_loss):
+        out = mod(td)
+        for key in ("loss_qvalue", "loss_actor", "loss_competitor", "loss_prior"):
+            assert torch.isfinite(out[key]), key
+
+
+def test_one_step_batches_skip_the_bootstrap():
+    loss, _ = make_loss()
+    td = make_batch(terminated=torch.ones(B, N, 1, dtype=torch.bool))
+    td["next", "hunters", "observation"] = torch.full((B, N, OBS), float("nan"))
+    fix_noise(loss)
+    out = loss(td)
+    q = loss.qvalue_network(td["state"], td["hunters", "action"], td["hunters", "other_action"])
+    expected = (0.5 * (q - td["next", "hunters", "reward"]) ** 2).sum(0).mean()
+    torch.testing.assert_close(out["loss_qvalue"], expected)
+
+
+def test_constructor_errors():
+    nets = make_nets()
+    with pytest.raises(ValueError, match="adversarial"):
+        RCMACLoss(*nets, competitor_mode="adversarial")
+    with pytest.raises(ValueError, match="competitor_mode"):
+        RCMACLoss(*nets, competitor_mode="optimistic")
+    with pytest.raises(ValueError, match="rho_action"):
+        RCMACLoss(*nets, rho_action="mean")
+    with pytest.raises(ValueError, match="opponent_mask"):
+        RCMACLoss(*nets, opponent_mask=torch.ones(5, dtype=torch.bool))
+    actor, rho, prior, _ = nets
+    with pytest.raises(ValueError, match="n_agents"):
+        RCMACLoss(actor, rho, prior, TwinQCritic(STATE, ACT, OTHER, N + 1, num_cells=(4,)))
+    with pytest.raises(TypeError):
+        RCMACLoss(actor, rho, prior, torch.nn.Linear(2, 2))
+    # a per-other-agent mask ([N-1] entries) is expanded to the action components
+    loss = RCMACLoss(*nets, opponent_mask=[False, True])
+    assert loss.opponent_mask.tolist() == [[False] * 3 + [True] * 3] * N
+    with pytest.raises(NotImplementedError):
+        loss.make_value_estimator()

@@ -1,0 +1,120 @@
+"""The training job end to end: Hydra-composed, a few iterations, into a temporary folder."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from rcmac.cli import CONF_DIR, run_training
+from rcmac.training.checkpoint import CheckpointError, load_checkpoint
+
+TINY = [
+    "scenario=b", "env.num_envs=4", "env.game.max_steps=30", "train.episodes=6",
+    "train.steps_per_batch=4", "train.updates_per_batch=2", "train.batch_size=16",
+    "train.warmup_frames=16", "train.progress=false", "train.log_every_batches=2",
+    "algo.hunters.num_cells=[32,32]", "algo.evader.num_cells=[32,32]",
+    "eval.episodes=6", "eval.trajectories=2",
+]
+
+
+def compose_cfg(run_dir, *extra, drop=()):
+    base = [o for o in TINY if not o.startswith(tuple(drop))]
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose("config", overrides=[*base, f"run_dir={run_dir}", *extra])
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("run")
+    summary = run_training(compose_cfg(run))
+    return run, summary
+
+
+def test_training_run_writes_the_run_folder(trained_run):
+    run, summary = trained_run
+    for rel in ["checkpoints/final.pt", "checkpoints/latest.pt", "metrics/train.csv",
+                "metrics/episodes.csv", "eval/summary.json", "figures/trajectories.png",
+                "figures/training_curves.png", "config.yaml"]:
+        assert (run / rel).exists(), rel
+    s = json.loads((run / "eval" / "summary.json").read_text())
+    for key in ["capture_rate", "escape_rate", "collision_rate", "timeout_rate",
+                "mean_steps_to_capture", "first_capture_episode", "hunters_mean_reward",
+                "evader_mean_reward"]:
+        assert key in s
+    assert s["episodes"] == 6
+    rates = s["capture_rate"] + s["escape_rate"] + s["collision_rate"] + s["timeout_rate"]
+    assert rates == pytest.approx(1.0)
+    header = (run / "metrics" / "train.csv").read_text().splitlines()[0].split(",")
+    # per-group metrics, never a return averaged over the two teams
+    for col in ["hunters/episode_reward", "evader/episode_reward", "hunters/loss_qvalue",
+                "evader/loss_actor", "hunters/competitor_mse", "capture_rate"]:
+        assert col in header
+    assert not any(c in ("episode_reward", "reward") for c in header)
+
+
+def test_checkpoint_holds_both_groups_and_counters(trained_run):
+    run, _ = trained_run
+    state = load_checkpoint(run / "checkpoints" / "final.pt")
+    assert set(state["algorithms"]) == {"hunters", "evader"}
+    assert state["counters"]["episodes"] >= 6 and state["counters"]["updates"] > 0
+    assert set(state["optimizers"]["hunters"]) >= {"actor", "competitor", "prior", "qvalue"}
+    assert state["config"]["scenario"]["name"] == "B"
+
+
+def test_rcmac_eval_on_the_checkpoint(trained_run, tmp_path):
+    run, _ = trained_run
+    out = tmp_path / "eval"
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    proc = subprocess.run(
+        [sys.executable, "-c", "from rcmac.cli import evaluate; evaluate()",
+         f"checkpoint={run}", "episodes=5", f"out_dir={out}", "evader=potential",
+         f"hydra.run.dir={tmp_path / 'h'}"],
+        capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["episodes"] == 5 and s["players"] == {"hunters": "rcmac", "evader": "potential"}
+    assert (out / "trajectories.png").exists()
+
+
+def test_missing_checkpoint_is_a_clear_error(tmp_path):
+    with pytest.raises(CheckpointError, match="no checkpoints/final.pt"):
+        load_checkpoint(tmp_path)
+    bad = tmp_path / "broken.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="broken.pt: cannot be read"):
+        load_checkpoint(bad)
+
+
+def test_scripted_opponent_and_frozen_group(tmp_path):
+    cfg = compose_cfg(tmp_path, "agent@algo.evader=scripted", "algo.evader.policy=straight",
+                      "train.episodes=4", "eval.episodes=4", drop=("algo.evader",))
+    from rcmac.training.trainer import Trainer
+
+    trainer = Trainer(cfg)
+    assert trainer.learning == ["hunters"]
+    summary = trainer.train()
+    assert summary["episodes"] >= 4
+
+
+def test_unknown_key_fails_with_hydra_message(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "rcmac.train", "train.episodez=3",
+         f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode != 0
+    assert "episodez" in proc.stderr
+    assert not (Path(tmp_path) / "checkpoints").exists()
+
+
+def test_bad_algorithm_value_is_named():
+    from rcmac.training.algorithms import parse_algo_config
+
+    with pytest.raises(ValueError, match="lr=-0.1"):
+        parse_algo_config({"name": "rcmac", "lr": -0.1}, "hunters")
+    with pytest.raises(ValueError, match="unknown algorithm 'rcmc'"):
+        parse_algo_config({"name": "rcmc"}, "hunters")
+    with pytest.raises(ValueError, match="num_cels"):
+        parse_algo_config({"name": "rcmac", "num_cels": [3]}, "evader")
