@@ -15,8 +15,9 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
+# RCMAC on both sides in scenario A (about 12 min of training), then 500 test episodes.
 train: install
-	$(VENV)/bin/rcmac-demo
+	$(VENV)/bin/rcmac-train +preset=make_train
 
 demo: install
 	$(VENV)/bin/rcmac-demo
@@ -32,6 +33,7 @@ lint: install
 
 bench: install
 	$(PY) bench/env_bench.py
+	$(PY) bench/differential_game.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache
