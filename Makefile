@@ -33,6 +33,7 @@ lint: install
 
 bench: install
 	$(PY) bench/env_bench.py
+	$(PY) bench/update_bench.py
 	$(PY) bench/differential_game.py
 
 clean:

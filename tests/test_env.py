@@ -91,8 +91,10 @@ def test_nan_action_raises_naming_group():
     env = AUVHuntEnv("B", num_envs=2)
     td = env.rand_action(env.reset())
     td["evader", "action"][1, 0, 2] = float("nan")
+    before = env.eta
     with pytest.raises(ValueError, match="group 'evader'.*env 1"):
         env.step(td)
+    assert torch.equal(env.eta, before)  # nothing moved
     td = env.rand_action(env.reset())
     td["hunters", "action"][0, 3, 0] = float("inf")
     with pytest.raises(ValueError, match="group 'hunters'"):

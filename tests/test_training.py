@@ -118,3 +118,34 @@ def test_bad_algorithm_value_is_named():
         parse_algo_config({"name": "rcmc"}, "hunters")
     with pytest.raises(ValueError, match="num_cels"):
         parse_algo_config({"name": "rcmac", "num_cels": [3]}, "evader")
+
+
+def test_wandb_offline_logging_needs_no_account(tmp_path, monkeypatch):
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.delenv("WANDB_API_KEY", raising=False)
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "logger=wandb", "train.episodes=4", "eval.episodes=4")
+    trainer = Trainer(cfg)
+    assert trainer.logger.wandb_run is not None and trainer.logger.run_id
+    trainer.train()
+    runs = list((tmp_path / "wandb").glob("offline-run-*"))
+    assert runs, "no offline wandb run folder"
+    state = load_checkpoint(tmp_path / "checkpoints" / "final.pt")
+    assert state["wandb_run_id"] == trainer.logger.run_id
+
+
+def test_failing_wandb_falls_back_to_csv(tmp_path, monkeypatch):
+    import wandb
+
+    def broken_init(*args, **kwargs):
+        raise RuntimeError("network unreachable")
+
+    monkeypatch.setattr(wandb, "init", broken_init)
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "logger=wandb", "train.episodes=4")
+    with pytest.warns(UserWarning, match="wandb could not start.*CSV only"):
+        trainer = Trainer(cfg)
+    trainer.train()
+    assert (tmp_path / "metrics" / "train.csv").exists()

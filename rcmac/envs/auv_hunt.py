@@ -340,22 +340,26 @@ class AUVHuntEnv(EnvBase):
 
     # ------------------------------------------------------------------- step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        actions = []
-        for g in GROUPS:
-            a = tensordict.get((g, "action"))
-            if not torch.isfinite(a).all():
-                bad = (~torch.isfinite(a)).nonzero()[0].tolist()
-                raise ValueError(
-                    f"non-finite action for group {g!r} (first at env {bad[0]}, agent {bad[1]}, "
-                    f"component {bad[2]}: {float(a[tuple(bad)])}); the policy produced NaN/inf"
-                )
-            actions.append(a)
-        eta, steps, outcome, flags, nearest, rewards, obs = self._advance(
+        actions = [tensordict.get((g, "action")) for g in GROUPS]
+        eta, steps, outcome, flags, nearest, rewards, obs, finite = self._advance(
             self._eta, self._steps, actions[0], actions[1]
         )
+        if not finite:  # one check for both groups; the state is left untouched
+            self._raise_non_finite(actions)
         self._eta, self._steps = eta, steps
         return self._make_output(outcome=outcome, flags=flags, nearest=nearest, rewards=rewards,
                                  obs=obs)
+
+    @staticmethod
+    def _raise_non_finite(actions) -> None:
+        for g, a in zip(GROUPS, actions, strict=True):
+            bad = ~torch.isfinite(a)
+            if bad.any():
+                env, agent, comp = bad.nonzero()[0].tolist()
+                raise ValueError(
+                    f"non-finite action for group {g!r} (first at env {env}, agent {agent}, "
+                    f"component {comp}: {float(a[env, agent, comp])}); the policy produced NaN/inf"
+                )
 
     def _advance_eager(self, eta_prev, steps, hunter_action, evader_action):
         """One step of every game as pure tensor ops (compiled when ``compile_step=True``)."""
@@ -383,8 +387,9 @@ class AUVHuntEnv(EnvBase):
         outcome = decide_outcome(captured, collided, escaped, timed_out)
         rewards = self.reward_fn(geo, outcome)
         obs = self._observer(eta, steps)
+        finite = torch.isfinite(action).all()
         return eta, steps, outcome, (centroid_ok, ring_ok, contact_ok), geo.dist.amin(0), \
-            rewards, obs
+            rewards, obs, finite
 
     def _make_output(self, *, outcome, flags, nearest, rewards, obs=None) -> TensorDict:
         B, nh, dev = self.num_envs, self.n_hunters, self.device

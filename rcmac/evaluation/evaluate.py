@@ -21,7 +21,7 @@ GROUPS = ("hunters", "evader")
 
 
 @torch.no_grad()
-def play_test_episodes(env, policy, *, deterministic: bool = True, record: int = 4,
+def play_test_episodes(env, policy, *, deterministic: bool = False, record: int = 4,
                        progress: bool = False):
     """Play each of ``env``'s games once with ``policy``.
 
@@ -112,7 +112,7 @@ def evaluation_policy(env, algos: dict, hunters: str | None = None, evader: str 
     return JointPolicy(members)
 
 
-def evaluate_algorithms(cfg, algos: dict, *, episodes: int, deterministic: bool = True,
+def evaluate_algorithms(cfg, algos: dict, *, episodes: int, deterministic: bool = False,
                         hunters: str | None = None, evader: str | None = None,
                         trajectories: int = 4, seed: int = 12345, device: str = "cpu",
                         out_dir: Path, figures_dir: Path | None = None) -> dict:

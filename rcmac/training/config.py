@@ -46,7 +46,9 @@ class EvalConfig:
     """The test episodes after training, and ``rcmac-eval``."""
 
     episodes: int = 500
-    deterministic: bool = True  # act with the policies' means
+    # sample from the policies, as in training: with deterministic policies every game from
+    # the scenario's fixed start is the same game, and 500 test episodes would be one
+    deterministic: bool = False
     hunters: str | None = None  # replace the hunters by a scripted policy: pursuit | intercept
     evader: str | None = None  # replace the evader by a scripted policy: straight | potential
     trajectories: int = 4  # games drawn in figures/trajectories.png
@@ -92,7 +94,7 @@ class EvalJobConfig:
 
     checkpoint: str = "???"
     episodes: int = 500
-    deterministic: bool = True
+    deterministic: bool = False
     hunters: str | None = None
     evader: str | None = None
     trajectories: int = 4
