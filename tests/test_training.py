@@ -149,3 +149,21 @@ def test_failing_wandb_falls_back_to_csv(tmp_path, monkeypatch):
         trainer = Trainer(cfg)
     trainer.train()
     assert (tmp_path / "metrics" / "train.csv").exists()
+
+
+def test_group_loaded_from_checkpoint_and_frozen(trained_run, tmp_path):
+    import torch
+
+    from rcmac.training.trainer import Trainer
+
+    run, _ = trained_run
+    cfg = compose_cfg(tmp_path, f"+algo.evader.checkpoint={run}", "algo.evader.frozen=true",
+                      "train.episodes=4")
+    trainer = Trainer(cfg)
+    assert trainer.learning == ["hunters"]
+    saved = load_checkpoint(run)["algorithms"]["evader"]
+    loaded = trainer.algos["evader"].state_dict()
+    assert all(torch.equal(saved[k], loaded[k]) for k in saved)
+    trainer.train()
+    after = trainer.algos["evader"].state_dict()
+    assert all(torch.equal(saved[k], after[k]) for k in saved)  # frozen: never stepped

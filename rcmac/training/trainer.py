@@ -123,8 +123,10 @@ class Trainer:
         collector = Collector(env, self.policy, frames_per_batch=frames_per_batch,
                               total_frames=-1, device=self.device,
                               auto_register_policy_transforms=False)
-        bar = tqdm(total=c.train.episodes, desc="episodes", disable=not c.train.progress,
-                   dynamic_ncols=True)
+        timed = c.train.max_minutes is not None  # the bar follows whichever budget is set
+        bar = tqdm(total=round(60 * c.train.max_minutes) if timed else c.train.episodes,
+                   unit="s" if timed else "episode", desc="training", dynamic_ncols=True,
+                   disable=not c.train.progress, initial=round(self.elapsed) if timed else 0)
         start = time.perf_counter() - self.elapsed
         last_ckpt = time.perf_counter()
         recent: list = []
@@ -151,11 +153,15 @@ class Trainer:
                                 losses.setdefault(f"{g}/{k}", []).append(v)
                         self.counters["updates"] += 1
                 self.elapsed = time.perf_counter() - start
-                bar.update(min(len(episodes), max(0, c.train.episodes - bar.n)))
+                if timed:
+                    bar.update(max(0, min(round(self.elapsed), bar.total) - bar.n))
+                else:
+                    bar.update(min(len(episodes), max(0, c.train.episodes - bar.n)))
                 if self.counters["batches"] % c.train.log_every_batches == 0 or self._done():
                     row = self._log_row(recent, losses)
                     losses = {}
-                    bar.set_postfix(fps=f"{row['frames_per_s']:.0f}",
+                    bar.set_postfix(episodes=self.counters["episodes"],
+                                    fps=f"{row['frames_per_s']:.0f}",
                                     capture=f"{row['capture_rate']:.2f}",
                                     escape=f"{row['escape_rate']:.2f}")
                 if time.perf_counter() - last_ckpt >= 60 * c.train.checkpoint_every_min:
