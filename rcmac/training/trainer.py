@@ -89,7 +89,7 @@ class Trainer:
         self.counters = {"frames": 0, "batches": 0, "updates": 0, "episodes": 0}
         self.logger = MetricsLogger(self.run_dir, c.logger, _to_dict(c))
         self.elapsed = 0.0
-        OmegaConf.save(c, self.run_dir / "config.yaml")
+        OmegaConf.save(c, self.run_dir / "config.yaml", resolve=True)
 
     # -------------------------------------------------------------- checkpoints
     def state(self) -> dict[str, Any]:
