@@ -167,3 +167,44 @@ def test_group_loaded_from_checkpoint_and_frozen(trained_run, tmp_path):
     trainer.train()
     after = trainer.algos["evader"].state_dict()
     assert all(torch.equal(saved[k], after[k]) for k in saved)  # frozen: never stepped
+
+
+def test_prior_is_fitted_on_the_newest_window_of_the_buffer():
+    import torch
+
+    from rcmac.envs import AUVHuntEnv
+    from rcmac.training.algorithms import GroupSpec, build_algorithm
+    from rcmac.training.replay import group_transitions, make_buffer
+
+    env = AUVHuntEnv("A", num_envs=4, seed=0)
+    roll = env.rollout(30, break_when_any_done=False)  # 120 transitions
+    spec = GroupSpec.from_env(env, "hunters")
+    algo = build_algorithm({"name": "rcmac", "num_cells": [8, 8], "prior_window": 30}, spec,
+                           "cpu")
+    data = group_transitions(roll, "hunters")
+    data["next", "hunters", "reward"] = torch.arange(120.0).view(120, 1, 1)  # write order
+    buf = make_buffer(100, 16)  # wraps: the oldest 20 are overwritten
+    buf.extend(data)
+    algo.after_collection(buf)
+    marks = algo._recent(500)["next", "hunters", "reward"].flatten()
+    assert marks.min() >= 90 and marks.max() == 119
+    assert algo.optimizers["prior"].param_groups[0]["weight_decay"] > 0
+    assert algo.optimizers["actor"].param_groups[0]["weight_decay"] == 0
+
+
+def test_warmup_larger_than_buffer_is_refused():
+    from rcmac.training.config import TrainConfig
+
+    with pytest.raises(ValueError, match="warmup_frames=2048 > train.buffer_size=1024"):
+        TrainConfig(buffer_size=1024)
+
+
+def test_scripted_default_policy_depends_on_the_group(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "agent@algo.evader=scripted", "agent@algo.hunters=scripted",
+                      drop=("algo.",))
+    trainer = Trainer(cfg)
+    assert type(trainer.algos["hunters"].policy).__name__ == "InterceptHunters"
+    assert type(trainer.algos["evader"].policy).__name__ == "StraightToTargetEvader"
+    assert trainer.learning == []

@@ -13,4 +13,6 @@ num_cells: [256, 256]
 activation: relu
 share_params: true     # one network per group (with an agent id) or one per agent
 grad_clip: 10.0
+prior_window: 1024     # fit the prior on the newest 1024 transitions (SPEC 3.1); null: the minibatch
+prior_weight_decay: 1.0e-4
 frozen: false

@@ -1,4 +1,5 @@
-# A hand-written policy (docs/baselines.md): hunters pursuit | intercept, evader straight | potential
+# A hand-written policy (docs/baselines.md): hunters pursuit | intercept (default intercept),
+# evader straight | potential (default straight)
 name: scripted
-policy: intercept
+policy: null
 kwargs: {}

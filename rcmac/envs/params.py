@@ -25,7 +25,7 @@ class GameParams:
         max_steps: steps before a timeout.
         capture_rule: ``"paper"`` (all three criteria) or ``"contact"`` (only contact).
         capture_centroid_radius: criterion 1, hunters' centroid to evader < this (m).
-        capture_ring_radius: criterion 2, every hunter to evader < this (m).
+        capture_ring_radius: criterion 2, every hunter within this of the evader (m).
         capture_contact_radius: criterion 3, closest approach of some hunter < this (m).
         collision_radius: two hunters closer than this (closest approach) collide (m).
     """

@@ -177,6 +177,6 @@ class RewardFunction:
         """Each weighted term alone, keyed ``"hunters/<name>"`` / ``"evader/<name>"``."""
         ctx = RewardContext(geo=geo, outcome=outcome, params=self.params)
         out = {f"hunters/{n}": w * fn(ctx) for n, fn, w in self.hunter_terms}
-        ctx.hunter_reward, _ = self(geo, outcome)
+        ctx.hunter_reward = sum(out.values(), torch.zeros_like(geo.dist))
         out.update({f"evader/{n}": w * fn(ctx) for n, fn, w in self.evader_terms})
         return out

@@ -90,11 +90,11 @@ def capture_flags(
     """The paper's three capture criteria, each ``[B]`` bool (Sec. 3.2).
 
     1. centroid: |c - evader| < centroid_radius at the end of the step;
-    2. ring: every hunter within ring_radius of the evader (strict) at the end;
+    2. ring: every hunter within ring_radius of the evader (inclusive) at the end;
     3. contact: some hunter's closest approach during the step < contact_radius.
     """
     centroid_ok = geo.centroid_dist < centroid_radius
-    ring_ok = (geo.dist < ring_radius).all(0)
+    ring_ok = (geo.dist <= ring_radius).all(0)  # "within" is inclusive (SPEC 2.7)
     contact_ok = (geo.contact_dist < contact_radius).any(0)
     return centroid_ok, ring_ok, contact_ok
 

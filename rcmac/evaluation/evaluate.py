@@ -149,10 +149,11 @@ def evaluate_checkpoint(checkpoint: str | Path, *, episodes: int = 500, out_dir=
     algos = build_algorithms(algo_cfg, probe, device)
     for g, a in algos.items():
         a.load_state_dict(state["algorithms"][g])
-    run_dir = Path(state["path"]).resolve().parent.parent
-    if out_dir is None:
-        tag = "_".join(f"{g}-{kwargs[g]}" for g in GROUPS if kwargs.get(g))
-        out_dir = run_dir / ("eval" if not tag else f"eval_{tag}")
+    ckpt = Path(state["path"]).resolve()
+    run_dir = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else ckpt.parent
+    if out_dir is None:  # beside the run's own eval/, never over it
+        tag = "".join(f"_{g}-{kwargs[g]}" for g in GROUPS if kwargs.get(g))
+        out_dir = run_dir / f"eval_{ckpt.stem}{tag}"
     out_dir = Path(out_dir)
     return evaluate_algorithms(cfg, algos, episodes=episodes, device=device, out_dir=out_dir,
                                figures_dir=figures_dir or out_dir, **kwargs)

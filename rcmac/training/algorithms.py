@@ -144,12 +144,12 @@ def build_algorithm(cfg: Mapping | DictConfig, spec: GroupSpec, device, env=None
     return cls(spec, parsed, device)
 
 
-def adam(params, lr: float) -> torch.optim.Adam:
+def adam(params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
     """Adam, fused where the device supports it."""
     try:
-        return torch.optim.Adam(params, lr=lr, fused=True)
+        return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
     except (RuntimeError, TypeError):  # pragma: no cover - older builds / devices
-        return torch.optim.Adam(params, lr=lr)
+        return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay)
 
 
 # ------------------------------------------------------------------------- RCMAC
@@ -171,6 +171,8 @@ class RCMACConfig:
     activation: str = "relu"
     share_params: bool = True
     grad_clip: float | None = 10.0
+    prior_window: int | None = 1024  # fit P on this many newest transitions (None: minibatch)
+    prior_weight_decay: float = 1e-4
     frozen: bool = False
 
     def __post_init__(self):
@@ -182,6 +184,8 @@ class RCMACConfig:
             raise ValueError(f"tau={self.tau}: must be in (0, 1]")
         if not self.num_cells or min(self.num_cells) < 1:
             raise ValueError(f"num_cells={self.num_cells}: positive layer widths")
+        if self.prior_window is not None and self.prior_window < 1:
+            raise ValueError(f"prior_window={self.prior_window}: >= 1, or null for the minibatch")
 
 
 @register_algorithm
@@ -206,6 +210,7 @@ class RCMAC(Algorithm):
             alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
             target_entropy=cfg.target_entropy, rho_action=cfg.rho_action,
             competitor_mode=cfg.competitor_mode, opponent_mask=spec.opponent_mask,
+            prior_in_forward=cfg.prior_window is None,
         ).to(device)
         self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
         self.policy = RCMACPolicy(actor, competitor, group=spec.group)
@@ -220,10 +225,28 @@ class RCMAC(Algorithm):
         if not cfg.fixed_alpha:
             self._param_groups["alpha"] = [self.loss.log_alpha]
         # one optimiser per network; the fused kernel is about 7% faster per update on a CPU
-        self.optimizers = {k: adam(p, cfg.lr) for k, p in self._param_groups.items()}
+        self.optimizers = {
+            k: adam(p, cfg.lr, cfg.prior_weight_decay if k == "prior" else 0.0)
+            for k, p in self._param_groups.items()
+        }
+        self._buffer = None
+
+    def after_collection(self, buffer) -> dict[str, float]:
+        self._buffer = buffer  # the prior's window is read from it at each update
+        return {}
+
+    def _recent(self, batch_size: int):
+        """A uniform draw from the newest ``prior_window`` transitions of the buffer (SPEC 3.1)."""
+        buf = self._buffer
+        n = min(len(buf), self.cfg.prior_window)
+        capacity = len(buf.storage) if len(buf) < buf.storage.max_size else buf.storage.max_size
+        newest = (buf.write_count - 1 - torch.randint(n, (batch_size,))) % capacity
+        return buf.storage[newest]
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         out = self.loss(batch)
+        if self.cfg.prior_window is not None and self._buffer is not None:
+            out["loss_prior"] = self.loss.prior_loss(self._recent(batch.shape[0]))  # J_P
         losses = [out[k] for k in out.keys() if k.startswith("loss_")]
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
@@ -252,7 +275,8 @@ class ScriptedConfig:
     """A hand-written policy for the group (no learning): see ``docs/baselines.md``."""
 
     name: str = "scripted"
-    policy: str = "intercept"  # hunters: pursuit | intercept; evader: straight | potential
+    # hunters: pursuit | intercept (default intercept); evader: straight | potential (straight)
+    policy: str | None = None
     kwargs: dict[str, Any] = field(default_factory=dict)
 
 
@@ -269,11 +293,13 @@ class Scripted(Algorithm):
         super().__init__(spec, cfg, device)
         from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES
 
-        table = HUNTER_POLICIES if spec.group == "hunters" else EVADER_POLICIES
-        if cfg.policy not in table:
-            raise ValueError(f"scripted policy {cfg.policy!r} for {spec.group}: choose one of "
+        hunters = spec.group == "hunters"
+        table = HUNTER_POLICIES if hunters else EVADER_POLICIES
+        name = cfg.policy or ("intercept" if hunters else "straight")
+        if name not in table:
+            raise ValueError(f"scripted policy {name!r} for {spec.group}: choose one of "
                              f"{sorted(table)}")
-        self.policy = table[cfg.policy].from_env(env, **dict(cfg.kwargs))
+        self.policy = table[name].from_env(env, **dict(cfg.kwargs))
 
     def update(self, batch):  # pragma: no cover - never called: learns is False
         return {}

@@ -39,6 +39,10 @@ class TrainConfig:
                 raise ValueError(f"train.{name}={getattr(self, name)}: must be >= 1")
         if self.updates_per_batch < 0:
             raise ValueError(f"train.updates_per_batch={self.updates_per_batch}: must be >= 0")
+        if self.warmup_frames > self.buffer_size:
+            raise ValueError(
+                f"train.warmup_frames={self.warmup_frames} > train.buffer_size={self.buffer_size}:"
+                " the buffer would never fill enough to start learning; lower warmup_frames")
 
 
 @dataclass

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import random
+import shutil
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -172,8 +173,8 @@ class Trainer:
         finally:
             collector.shutdown()
             bar.close()
-        self.save("latest")
         final = self.save("final")
+        shutil.copyfile(final, final.with_name("latest.pt"))
         self.logger.finish()
         summary = {**summarize(self.tracker.episodes), **self.counters,
                    "wall_time_s": self.elapsed, "checkpoint": str(final)}
