@@ -46,7 +46,8 @@ class EnvConfig:
     reward: RewardParams = field(default_factory=RewardParams)
 
 
-def _plain(cfg: Any) -> Any:
+def to_plain(cfg: Any) -> Any:
+    """A DictConfig as plain (resolved) containers; anything else as it is."""
     if isinstance(cfg, DictConfig):
         return OmegaConf.to_container(cfg, resolve=True)
     return cfg
@@ -54,7 +55,7 @@ def _plain(cfg: Any) -> Any:
 
 def make_scenario(scenario: ScenarioConfig | DictConfig | dict):
     """Build the :class:`~rcmac.envs.Scenario` a scenario config describes."""
-    s = _plain(scenario)
+    s = to_plain(scenario)
     if not isinstance(s, dict):
         s = {k: getattr(s, k) for k in ScenarioConfig.__dataclass_fields__}
     s = dict(s)
@@ -72,7 +73,7 @@ def make_env(
     **overrides,
 ) -> AUVHuntEnv:
     """Build the env from config; ``overrides`` replace top-level env fields (e.g. num_envs)."""
-    e = _plain(env)
+    e = to_plain(env)
     if not isinstance(e, dict):
         e = {"num_envs": e.num_envs, "device": e.device, "compile_step": e.compile_step,
              "game": e.game, "reward": e.reward}

@@ -11,7 +11,7 @@ means nothing in a competitive game.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
@@ -119,6 +119,3 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
     return (max(0.0, centre - half), min(1.0, centre + half))
 
-
-def episodes_to_rows(episodes: list[Episode]) -> list[dict]:
-    return [asdict(e) for e in episodes]

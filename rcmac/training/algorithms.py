@@ -14,7 +14,6 @@ group (see ``docs/extending.md``).
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -263,11 +262,6 @@ class RCMAC(Algorithm):
     def optimizer_state(self) -> dict:
         return {k: o.state_dict() for k, o in self.optimizers.items()}
 
-    def load_optimizer_state(self, state: dict) -> None:
-        for k, o in self.optimizers.items():
-            if k in state:
-                o.load_state_dict(state[k])
-
 
 # ---------------------------------------------------------------------- scripted
 @dataclass
@@ -304,6 +298,3 @@ class Scripted(Algorithm):
     def update(self, batch):  # pragma: no cover - never called: learns is False
         return {}
 
-
-def config_fields(cls: type[Algorithm]) -> list[str]:
-    return [f.name for f in dataclasses.fields(cls.config_class)]

@@ -21,7 +21,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
-from rcmac.envs.config import make_env
+from rcmac.envs.config import make_env, to_plain
 from rcmac.evaluation.metrics import EpisodeTracker, summarize
 from rcmac.policies import JointPolicy
 from rcmac.training.algorithms import Algorithm, GroupSpec, build_algorithm
@@ -60,12 +60,6 @@ def build_algorithms(algo_cfg: dict, env, device) -> dict[str, Algorithm]:
     return algos
 
 
-def _to_dict(cfg) -> dict:
-    if isinstance(cfg, DictConfig):
-        return OmegaConf.to_container(cfg, resolve=True)
-    return cfg
-
-
 class Trainer:
     """Runs one competitive training job from a composed :class:`~rcmac.training.config.Config`."""
 
@@ -79,7 +73,7 @@ class Trainer:
         seed_everything(int(c.seed))
         self.device = torch.device(c.device)
         self.env = make_env(c.env, c.scenario, seed=int(c.seed), device=str(self.device))
-        self.algos = build_algorithms(_to_dict(c.algo), self.env, self.device)
+        self.algos = build_algorithms(to_plain(c.algo), self.env, self.device)
         self.learning = [g for g, a in self.algos.items() if a.learns]
         self.policy = JointPolicy({g: a.policy for g, a in self.algos.items()})
         self.buffers = {
@@ -88,14 +82,14 @@ class Trainer:
         }
         self.tracker = EpisodeTracker(self.env.num_envs, self.device)
         self.counters = {"frames": 0, "batches": 0, "updates": 0, "episodes": 0}
-        self.logger = MetricsLogger(self.run_dir, c.logger, _to_dict(c))
+        self.logger = MetricsLogger(self.run_dir, c.logger, to_plain(c))
         self.elapsed = 0.0
         OmegaConf.save(c, self.run_dir / "config.yaml", resolve=True)
 
     # -------------------------------------------------------------- checkpoints
     def state(self) -> dict[str, Any]:
         return {
-            "config": _to_dict(self.cfg),
+            "config": to_plain(self.cfg),
             "algorithms": {g: a.state_dict() for g, a in self.algos.items()},
             "optimizers": {g: a.optimizer_state() for g, a in self.algos.items()
                            if hasattr(a, "optimizer_state")},
