@@ -74,6 +74,8 @@ class Algorithm(nn.Module):
     config_class: ClassVar[type] = object
     #: per-agent keys the policy writes beside the action that the replay should keep
     extra_keys: ClassVar[tuple[str, ...]] = ()
+    #: the replay should hold the others' actual next joint action ("next", group, "other_action")
+    needs_next_other_action: bool = False
     learns: bool = True
 
     def __init__(self, spec: GroupSpec, cfg: Any, device: torch.device):
@@ -89,6 +91,42 @@ class Algorithm(nn.Module):
     def after_collection(self, buffer) -> dict[str, float]:
         """Hook after each collected batch (e.g. fit a prior on a window of the buffer)."""
         return {}
+
+    # ---- shared by the gradient-based learners: one optimiser per network
+    def setup_optimizers(self, networks: Mapping[str, Any], *, lr: float,
+                         weight_decay: Mapping[str, float] | None = None) -> None:
+        """One (fused) Adam per network; ``networks`` maps a name to its parameters."""
+        wd = dict(weight_decay or {})
+        self._param_groups = {
+            k: list(p.values(True, True)) if isinstance(p, TensorDictBase) else list(p)
+            for k, p in networks.items()
+        }
+        self.optimizers = {k: adam(p, lr, wd.get(k, 0.0)) for k, p in self._param_groups.items()}
+
+    def gradient_step(self, out: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Sum the ``loss_*`` entries of ``out``, one backward, clip, step every optimiser and
+        the target networks; returns ``out`` detached (the update's metrics).
+
+        Each loss term must reach only its own network's parameters (the loss modules detach
+        the rest), so a single backward of the sum gives every network its own gradient.
+        """
+        losses = [v for k, v in out.items() if k.startswith("loss_")]
+        for opt in self.optimizers.values():
+            opt.zero_grad(set_to_none=True)
+        torch.stack(losses).sum().backward()
+        clip = getattr(self.cfg, "grad_clip", None)
+        if clip:
+            for params in self._param_groups.values():
+                torch.nn.utils.clip_grad_norm_(params, clip)
+        for opt in self.optimizers.values():
+            opt.step()
+        updater = getattr(self, "target_updater", None)
+        if updater is not None:
+            updater.step()
+        return {k: v.detach() for k, v in out.items()}
+
+    def optimizer_state(self) -> dict:
+        return {k: o.state_dict() for k, o in getattr(self, "optimizers", {}).items()}
 
 
 ALGORITHMS: dict[str, type[Algorithm]] = {}
@@ -220,14 +258,9 @@ class RCMAC(Algorithm):
             "prior": self.loss.prior_network_params,
             "qvalue": self.loss.qvalue_network_params,
         }
-        self._param_groups = {k: list(p.values(True, True)) for k, p in groups.items()}
         if not cfg.fixed_alpha:
-            self._param_groups["alpha"] = [self.loss.log_alpha]
-        # one optimiser per network; the fused kernel is about 7% faster per update on a CPU
-        self.optimizers = {
-            k: adam(p, cfg.lr, cfg.prior_weight_decay if k == "prior" else 0.0)
-            for k, p in self._param_groups.items()
-        }
+            groups["alpha"] = [self.loss.log_alpha]
+        self.setup_optimizers(groups, lr=cfg.lr, weight_decay={"prior": cfg.prior_weight_decay})
         self._buffer = None
 
     def after_collection(self, buffer) -> dict[str, float]:
@@ -243,24 +276,10 @@ class RCMAC(Algorithm):
         return buf.storage[newest]
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
-        out = self.loss(batch)
+        out = dict(self.loss(batch).items())
         if self.cfg.prior_window is not None and self._buffer is not None:
             out["loss_prior"] = self.loss.prior_loss(self._recent(batch.shape[0]))  # J_P
-        losses = [out[k] for k in out.keys() if k.startswith("loss_")]
-        for opt in self.optimizers.values():
-            opt.zero_grad(set_to_none=True)
-        # each term reaches only its own parameters, so one backward serves them all
-        torch.stack(losses).sum().backward()
-        if self.cfg.grad_clip:
-            for params in self._param_groups.values():
-                torch.nn.utils.clip_grad_norm_(params, self.cfg.grad_clip)
-        for opt in self.optimizers.values():
-            opt.step()
-        self.target_updater.step()
-        return {k: v.detach() for k, v in out.items()}
-
-    def optimizer_state(self) -> dict:
-        return {k: o.state_dict() for k, o in self.optimizers.items()}
+        return self.gradient_step(out)
 
 
 # ---------------------------------------------------------------------- scripted
@@ -298,3 +317,6 @@ class Scripted(Algorithm):
     def update(self, batch):  # pragma: no cover - never called: learns is False
         return {}
 
+
+
+from rcmac.training import baselines as _baselines  # noqa: E402,F401  (registers masac, maddpg)

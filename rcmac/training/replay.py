@@ -3,7 +3,9 @@
 For group G, a transition holds per agent ``o_i``, ``a_i``, the others' actual joint
 action ``a_-i`` (``other_action``, laid out as in :mod:`rcmac.modules.joint`), any
 extra keys the group's policy wrote (RCMAC's predicted ``â_-i``), the global state,
-and under ``"next"`` the reward, ``terminated``, ``o'_i`` and ``s'``.
+and under ``"next"`` the reward, ``done``, ``terminated``, ``o'_i`` and ``s'``.
+:class:`NextOtherAction` adds the others' actual next joint action ``a'_-i`` for the
+learners whose critic targets need it (MASAC).
 """
 
 from __future__ import annotations
@@ -18,9 +20,10 @@ from rcmac.modules import other_actions
 GROUP_ORDER = ("hunters", "evader")
 
 
-def group_transitions(batch: TensorDictBase, group: str,
-                      extra_keys: tuple[str, ...] = ()) -> TensorDict:
-    """Flatten a ``[num_envs, T]`` collector batch into ``[num_envs * T]`` transitions of ``group``."""
+def group_transitions(batch: TensorDictBase, group: str, extra_keys: tuple[str, ...] = (),
+                      flatten: bool = True) -> TensorDict:
+    """A ``[num_envs, T]`` collector batch as ``[num_envs * T]`` transitions of ``group``
+    (``flatten=False``: kept ``[num_envs, T]``)."""
     actions = {g: batch.get((g, "action")) for g in GROUP_ORDER}
     per_agent = {
         "observation": batch.get((group, "observation")),
@@ -43,13 +46,46 @@ def group_transitions(batch: TensorDictBase, group: str,
                     "observation": nxt.get((group, "observation")),
                     "reward": nxt.get((group, "reward")),
                     "terminated": nxt.get((group, "terminated")),
+                    "done": nxt.get((group, "done")),
                 }, [*bs, n]),
                 "state": nxt.get("state"),
+                "done": nxt.get("done"),
             }, bs),
         },
         bs,
     )
-    return td.reshape(-1)
+    return td.reshape(-1) if flatten else td
+
+
+class NextOtherAction:
+    """Adds ``("next", group, "other_action")``, the others' actual ``a'_-i``, to transitions.
+
+    The collector's batches are ``[num_envs, T]`` runs of consecutive steps, each game's next
+    batch continuing where the last ended; the next action of a batch's last step is the
+    first action of the following batch. So each call holds back the last step and returns
+    the previous batch's held step with the ``T - 1`` others: the replay gets every
+    transition, one batch late for the last step. At the end of a game (``("next", "done")``)
+    there is no next action in the same game; the last one is repeated (for a capture,
+    escape or collision it is never used: those are terminal).
+    """
+
+    def __init__(self, group: str):
+        self.group = group
+        self._held: TensorDict | None = None
+
+    def __call__(self, td: TensorDict) -> TensorDict:
+        """``td``: ``[num_envs, T]`` transitions from :func:`group_transitions` (``flatten=False``);
+        returns them flattened with the next actions, the last step held for the next call."""
+        g = self.group
+        other = td.get((g, "other_action"))
+        if self._held is not None:
+            td = torch.cat([self._held, td], dim=1)
+            other = td.get((g, "other_action"))
+        nxt = torch.cat([other[:, 1:], other[:, -1:]], dim=1)  # last column: a placeholder
+        ended = td.get(("next", "done")).reshape(*td.batch_size, 1, 1)
+        td.set(("next", g, "other_action"), torch.where(ended, other, nxt))
+        self._held = td[:, -1:].exclude(("next", g, "other_action"))
+        return td[:, :-1].reshape(-1)
 
 
 def make_buffer(capacity: int, batch_size: int, device: torch.device | str = "cpu",

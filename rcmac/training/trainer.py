@@ -27,7 +27,7 @@ from rcmac.policies import JointPolicy
 from rcmac.training.algorithms import Algorithm, GroupSpec, build_algorithm
 from rcmac.training.checkpoint import load_checkpoint, save_checkpoint
 from rcmac.training.logging import MetricsLogger
-from rcmac.training.replay import GROUP_ORDER, group_transitions, make_buffer
+from rcmac.training.replay import GROUP_ORDER, NextOtherAction, group_transitions, make_buffer
 
 
 def seed_everything(seed: int) -> None:
@@ -80,6 +80,8 @@ class Trainer:
             g: make_buffer(c.train.buffer_size, c.train.batch_size, self.device)
             for g in self.learning
         }
+        self.next_actions = {g: NextOtherAction(g) for g in self.learning
+                             if self.algos[g].needs_next_other_action}
         self.tracker = EpisodeTracker(self.env.num_envs, self.device)
         self.counters = {"frames": 0, "batches": 0, "updates": 0, "episodes": 0}
         self.logger = MetricsLogger(self.run_dir, c.logger, to_plain(c))
@@ -137,7 +139,7 @@ class Trainer:
                     self.logger.log_episodes([
                         {**asdict(e), "frames": self.counters["frames"]} for e in episodes])
                 for g in self.learning:
-                    self.buffers[g].extend(group_transitions(batch, g, self.algos[g].extra_keys))
+                    self.buffers[g].extend(self._transitions(batch, g))
                     for k, v in self.algos[g].after_collection(self.buffers[g]).items():
                         losses.setdefault(f"{g}/{k}", []).append(torch.as_tensor(v))
                 if all(len(self.buffers[g]) >= c.train.warmup_frames for g in self.learning):
@@ -174,6 +176,12 @@ class Trainer:
                    "wall_time_s": self.elapsed, "checkpoint": str(final)}
         (self.run_dir / "metrics" / "train_summary.json").write_text(json.dumps(summary, indent=2))
         return summary
+
+    def _transitions(self, batch, g: str):
+        extra = self.algos[g].extra_keys
+        if g in self.next_actions:
+            return self.next_actions[g](group_transitions(batch, g, extra, flatten=False))
+        return group_transitions(batch, g, extra)
 
     def _log_row(self, recent, losses) -> dict[str, Any]:
         s = summarize(recent) if recent else {}

@@ -1,0 +1,15 @@
+# MADDPG for one group (SPEC 3.2): deterministic actors with Gaussian exploration noise,
+# centralised critics Q(s, a_i, a_-i), on torchrl's DDPGLoss; with the approximate policies
+# of the others (MADDPG Sec. 4.2) standing in for their next actions in the critic's target.
+name: maddpg
+lr: 3.0e-4
+gamma: 0.97
+tau: 0.005
+exploration_sigma: 0.1
+infer_policies: true
+inference_entropy: 1.0e-3
+num_cells: [256, 256]
+activation: relu
+share_params: true
+grad_clip: 10.0
+frozen: false

@@ -1,0 +1,14 @@
+# MASAC for one group (SPEC 3.2): SAC with centralised twin critics Q(s, a_i, a_-i), on
+# torchrl's SACLoss; RCMAC without the competitor model and the prior (the ablation).
+name: masac
+lr: 3.0e-4
+gamma: 0.97
+tau: 0.005
+alpha_init: 0.2
+fixed_alpha: false
+target_entropy: auto   # -action_dim
+num_cells: [256, 256]
+activation: relu
+share_params: true
+grad_clip: 10.0
+frozen: false

@@ -1,0 +1,148 @@
+"""MASAC and MADDPG (SPEC 3.2): built on torchrl's losses, centralised critics over both
+groups, per-group choice from the command line, and the next-action plumbing."""
+
+import json
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from rcmac.cli import run_training
+from rcmac.training.algorithms import GroupSpec, build_algorithm
+from rcmac.training.checkpoint import load_checkpoint
+from rcmac.training.replay import NextOtherAction, group_transitions
+from tests.test_training import compose_cfg
+
+SPEC = GroupSpec(group="hunters", n_agents=2, observation_dim=5, action_dim=3, state_dim=9,
+                 group_sizes={"hunters": 2, "evader": 1})
+
+
+def fake_batch(spec: GroupSpec, n: int = 16) -> TensorDict:
+    g, k = spec.group, spec.n_agents
+    per_agent = lambda d: torch.rand(n, k, d) * 2 - 1  # noqa: E731
+    return TensorDict({
+        g: TensorDict({"observation": per_agent(spec.observation_dim),
+                       "action": per_agent(spec.action_dim),
+                       "other_action": per_agent(spec.other_action_dim)}, [n, k]),
+        "state": torch.randn(n, spec.state_dim),
+        "next": TensorDict({
+            g: TensorDict({"observation": per_agent(spec.observation_dim),
+                           "other_action": per_agent(spec.other_action_dim),
+                           "reward": torch.randn(n, k, 1),
+                           "terminated": torch.zeros(n, k, 1, dtype=torch.bool),
+                           "done": torch.zeros(n, k, 1, dtype=torch.bool)}, [n, k]),
+            "state": torch.randn(n, spec.state_dim),
+        }, [n]),
+    }, [n])
+
+
+@pytest.mark.parametrize("name", ["masac", "maddpg"])
+def test_baseline_trains_evaluates_and_checkpoints(name, tmp_path):
+    summary = run_training(compose_cfg(tmp_path, f"algo={name}"))
+    assert summary["episodes"] == 6
+    state = load_checkpoint(tmp_path / "checkpoints" / "final.pt")
+    assert state["config"]["algo"]["hunters"]["name"] == name
+    assert state["counters"]["updates"] > 0
+    header = (tmp_path / "metrics" / "train.csv").read_text().splitlines()[0].split(",")
+    assert "hunters/loss_actor" in header and "evader/loss_actor" in header
+    if name == "maddpg":  # its approximate policies give the competitor-model curve (Fig. 13)
+        assert "hunters/competitor_opponent_mse" in header
+    s = json.loads((tmp_path / "eval" / "summary.json").read_text())
+    assert s["players"] == {"hunters": name, "evader": name}
+
+
+def test_groups_can_run_different_algorithms(tmp_path):
+    cfg = compose_cfg(tmp_path, "agent@algo.evader=maddpg", "algo.evader.num_cells=[32,32]")
+    assert cfg.algo.hunters.name == "rcmac" and cfg.algo.evader.name == "maddpg"
+    run_training(cfg)
+    s = json.loads((tmp_path / "eval" / "summary.json").read_text())
+    assert s["players"] == {"hunters": "rcmac", "evader": "maddpg"}
+
+
+@pytest.mark.parametrize("name", ["masac", "maddpg"])
+def test_critic_sees_the_opponents_actions(name):
+    algo = build_algorithm({"name": name, "num_cells": [16]}, SPEC, "cpu")
+    td = fake_batch(SPEC).get("hunters").clone()
+    td = TensorDict({"hunters": td, "state": torch.randn(16, 9)}, [16])
+    critic = algo.loss.qvalue_network if name == "masac" else algo.loss.value_network
+    params = (algo.loss.qvalue_network_params[0] if name == "masac"
+              else algo.loss.value_network_params)
+    with params.to_module(critic):
+        q0 = critic(td.clone())["hunters", "state_action_value"]
+        td["hunters", "other_action"][..., -3:] += 0.5  # the evader's slice of a_-i
+        q1 = critic(td.clone())["hunters", "state_action_value"]
+    assert not torch.allclose(q0, q1)
+
+
+@pytest.mark.parametrize("name", ["masac", "maddpg"])
+def test_each_loss_moves_only_its_own_network(name):
+    algo = build_algorithm({"name": name, "num_cells": [16]}, SPEC, "cpu")
+    batch = fake_batch(SPEC)
+    if name == "maddpg":
+        batch.set(("next", "hunters", "other_action"),
+                  algo.inference.mean_action(batch["next", "hunters", "observation"]))
+        out = {**dict(algo.loss(batch).items()), **dict(algo.inference(batch).items())}
+        owner = {"loss_actor": "actor", "loss_value": "qvalue",
+                 "loss_approx_policy": "approx_policy"}
+    else:
+        out = dict(algo.loss(batch).items())
+        owner = {"loss_actor": "actor", "loss_qvalue": "qvalue", "loss_alpha": "alpha"}
+    for loss_name, network in owner.items():
+        for opt in algo.optimizers.values():
+            opt.zero_grad(set_to_none=True)
+        out[loss_name].backward(retain_graph=True)
+        for other, params in algo._param_groups.items():
+            touched = any(p.grad is not None and p.grad.abs().sum() > 0 for p in params)
+            assert touched == (other == network), (loss_name, other)
+
+
+def test_maddpg_target_uses_the_approximate_policies():
+    algo = build_algorithm({"name": "maddpg", "num_cells": [16]}, SPEC, "cpu")
+    batch = fake_batch(SPEC)
+    algo.update(batch)
+    # the stored next actions were replaced by the approximate policies' means (before the step)
+    used = batch["next", "hunters", "other_action"]
+    assert used.abs().max() < 1 and not torch.equal(used, fake_batch(SPEC)["next", "hunters",
+                                                                             "other_action"])
+    with pytest.raises(ValueError, match="exploration_sigma"):
+        build_algorithm({"name": "maddpg", "exploration_sigma": -1.0}, SPEC, "cpu")
+
+
+def collector_like_batch(num_envs=2, T=3, start=0, done_at=()):
+    """Actions encode (env, time) so the next action of every step is known."""
+    t = torch.arange(start, start + T, dtype=torch.float32)
+    e = torch.arange(num_envs, dtype=torch.float32)[:, None]
+    code = (10 * e + t)[..., None, None]  # [B, T, 1, 1]
+    done = torch.zeros(num_envs, T, 1, dtype=torch.bool)
+    for env, step in done_at:
+        done[env, step - start] = True
+    ones = lambda d: torch.ones(num_envs, T, 1, d)  # noqa: E731
+    group = lambda n: TensorDict({  # noqa: E731
+        "observation": torch.zeros(num_envs, T, n, 2), "action": code.expand(-1, -1, n, 3) + 0,
+    }, [num_envs, T, n])
+    nxt = TensorDict({
+        "hunters": TensorDict({"observation": torch.zeros(num_envs, T, 1, 2),
+                               "reward": ones(1), "terminated": ones(1).bool(),
+                               "done": ones(1).bool()}, [num_envs, T, 1]),
+        "evader": TensorDict({}, [num_envs, T, 1]),
+        "state": torch.zeros(num_envs, T, 4), "done": done,
+    }, [num_envs, T])
+    return TensorDict({"hunters": group(1), "evader": group(1),
+                       "state": torch.zeros(num_envs, T, 4), "next": nxt}, [num_envs, T])
+
+
+def test_next_other_action_is_the_following_step_across_batches():
+    lag = NextOtherAction("hunters")
+    first = lag(group_transitions(collector_like_batch(start=0), "hunters", flatten=False))
+    assert first.shape == (2 * 2,)  # the last step waits for the next batch
+    second = lag(group_transitions(collector_like_batch(start=3, done_at=[(1, 4)]), "hunters",
+                                   flatten=False))
+    assert second.shape == (2 * 3,)
+    for td in (first, second):
+        now = td["hunters", "other_action"][:, 0, 0]  # the evader's action code
+        nxt = td["next", "hunters", "other_action"][:, 0, 0]
+        ended = td["next", "done"].view(-1)
+        assert torch.equal(nxt[~ended], now[~ended] + 1)  # the same game's next step
+        assert torch.equal(nxt[ended], now[ended])  # a game's last step repeats its action
+    assert bool(second["next", "done"].any())  # the held step of batch 1 crossed over
+    assert set(second["hunters", "other_action"][:, 0, 0].tolist()) >= {2.0, 12.0}
