@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install train demo test test-slow lint bench clean
+.PHONY: install train demo test test-slow lint bench reproduce report clean
 
 install: $(STAMP)
 
@@ -35,6 +35,23 @@ bench: install
 	$(PY) bench/env_bench.py
 	$(PY) bench/update_bench.py
 	$(PY) bench/differential_game.py
+
+# The paper's comparison (docs/results.md): RCMAC, MADDPG and MASAC in A, B and C, 3 seeds
+# each, plus RCMAC's competitor_mode ablation in B; two runs at a time (joblib), each
+# REPRO_MINUTES of training on one thread and its test episodes. About 105 min on 2 cores.
+REPRO_DIR     ?= results/reproduce
+REPRO_MINUTES ?= 5
+REPRO_SEEDS   ?= 0,1,2
+SWEEP := $(VENV)/bin/rcmac-train --multirun +preset=reproduce hydra/launcher=joblib \
+	hydra.launcher.n_jobs=2 train.max_minutes=$(REPRO_MINUTES) seed=$(REPRO_SEEDS)
+reproduce: install
+	$(SWEEP) algo=rcmac,maddpg,masac scenario=a,b,c hydra.sweep.dir=$(REPRO_DIR)/comparison
+	$(SWEEP) algo=rcmac scenario=b algo.hunters.competitor_mode=adversarial \
+	    algo.evader.competitor_mode=adversarial hydra.sweep.dir=$(REPRO_DIR)/ablation
+	$(VENV)/bin/rcmac-report $(REPRO_DIR)
+
+report: install
+	$(VENV)/bin/rcmac-report $(REPRO_DIR)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

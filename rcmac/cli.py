@@ -18,19 +18,27 @@ register_configs()
 def run_training(cfg: DictConfig) -> dict:
     """Train both groups, draw the curves, play the test episodes; return the test summary."""
     from rcmac.evaluation.curves import plot_training_curves
-    from rcmac.evaluation.evaluate import evaluate_algorithms
+    from rcmac.evaluation.evaluate import evaluate_against_scripted, evaluate_algorithms
     from rcmac.training.trainer import Trainer
 
     trainer = Trainer(cfg)
     train_summary = trainer.train()
     run = trainer.run_dir
-    plot_training_curves(run / "metrics" / "episodes.csv", run / "figures" / "training_curves.png",
-                         title=f"scenario {trainer.env.scenario.name}: training")
+    if (run / "metrics" / "episodes.csv").exists():
+        plot_training_curves(run / "metrics" / "episodes.csv",
+                             run / "figures" / "training_curves.png",
+                             title=f"scenario {trainer.env.scenario.name}: training")
+    else:
+        print("no training episode ended within the budget: no training curves drawn")
     e = cfg.eval
     summary = evaluate_algorithms(
         cfg, trainer.algos, episodes=e.episodes, deterministic=e.deterministic,
         hunters=e.hunters, evader=e.evader, trajectories=e.trajectories, seed=e.seed,
         device=cfg.device, out_dir=run / "eval", figures_dir=run / "figures")
+    if e.scripted_opponents:
+        summary["vs_scripted"] = evaluate_against_scripted(
+            cfg, trainer.algos, episodes=e.scripted_episodes, seed=e.seed, device=cfg.device,
+            out_dir=run / "eval_vs_scripted")
     summary["first_capture_episode_training"] = train_summary.get("first_capture_episode")
     summary["training_wall_time_s"] = train_summary["wall_time_s"]
     summary["training_episodes"] = train_summary["episodes"]

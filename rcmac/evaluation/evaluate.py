@@ -131,6 +131,31 @@ def evaluate_algorithms(cfg, algos: dict, *, episodes: int, deterministic: bool 
         "seed": seed})
 
 
+def evaluate_against_scripted(cfg, algos: dict, *, episodes: int, out_dir: Path,
+                              seed: int = 12345, device: str = "cpu") -> dict:
+    """Each learned group against every scripted opponent (docs/baselines.md).
+
+    Writes ``out_dir/<group>_vs_<policy>/summary.json``; returns ``{"<group>_vs_<policy>":
+    {capture_rate, escape_rate, ...}}``. Groups that are themselves scripted are skipped.
+    """
+    from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES
+
+    results = {}
+    for group, other, table in (("hunters", "evader", EVADER_POLICIES),
+                                ("evader", "hunters", HUNTER_POLICIES)):
+        if algos[group].name == "scripted":
+            continue
+        for name in sorted(table):
+            tag = f"{group}_vs_{name}"
+            s = evaluate_algorithms(cfg, algos, episodes=episodes, seed=seed, device=device,
+                                    trajectories=0, out_dir=Path(out_dir) / tag,
+                                    **{other: name})
+            results[tag] = {k: s[k] for k in ("episodes", "capture_rate", "escape_rate",
+                                              "collision_rate", "timeout_rate",
+                                              "mean_steps_to_capture")}
+    return results
+
+
 def evaluate_checkpoint(checkpoint: str | Path, *, episodes: int = 500, out_dir=None,
                         figures_dir=None, device: str = "cpu", **kwargs) -> dict:
     """Rebuild both groups from a checkpoint and play test episodes (``rcmac-eval``)."""

@@ -100,4 +100,7 @@ class PolicyInferenceLoss(LossModule):
                 opp = err[mask.expand_as(err)]
                 out["competitor_opponent_error"] = opp.mean()
                 out["competitor_opponent_mse"] = opp.pow(2).mean()
+                m = mask.expand_as(err)
+                out["competitor_opponent_mean"] = torch.tanh(loc)[m].mean()
+                out["opponent_action_mean"] = other[m].mean()
         return TensorDict(out, [])

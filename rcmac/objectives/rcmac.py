@@ -165,8 +165,10 @@ class RCMACLoss(LossModule):
     ``entropy_competitor`` (of rho), ``kl_competitor_prior`` (single-sample estimate),
     ``qvalue``, ``td_error``, ``competitor_error`` / ``competitor_mse`` (rho's mean action
     ``tanh(loc)``, the tanh-Gaussian's median, minus the actual :math:`a_{-i}`: signed mean
-    and mean square; the paper's Fig. 13), ``competitor_opponent_error`` / ``competitor_opponent_mse`` (the same on the
-    opponents' slice, when ``opponent_mask`` has opponents), ``prior_mse``, and
+    and mean square; the paper's Fig. 13), ``competitor_opponent_error`` /
+    ``competitor_opponent_mse`` (the same on the opponents' slice, when ``opponent_mask`` has
+    opponents), ``competitor_opponent_mean`` / ``opponent_action_mean`` (rho's mean of the
+    opponents' action beside their actual mean: Fig. 13's two curves), ``prior_mse``, and
     ``predicted_other_action_mse`` (when the batch holds ``predicted_other_action``).
 
     Examples:
@@ -569,6 +571,10 @@ class RCMACLoss(LossModule):
                 opp = mean_err[mask.expand_as(mean_err)]
                 meta["competitor_opponent_error"] = opp.mean()
                 meta["competitor_opponent_mse"] = opp.pow(2).mean()
+                # Fig. 13: the model's mean of the opponents' action beside their actual mean
+                m = mask.expand_as(mean_err)
+                meta["competitor_opponent_mean"] = torch.tanh(rho.loc)[m].mean()
+                meta["opponent_action_mean"] = other[m].mean()
             predicted = data.get("predicted_other_action")
             if predicted is not None:
                 meta["predicted_other_action_mse"] = (predicted - other).pow(2).mean()

@@ -57,6 +57,14 @@ class EvalConfig:
     evader: str | None = None  # replace the evader by a scripted policy: straight | potential
     trajectories: int = 4  # games drawn in figures/trajectories.png
     seed: int = 12345
+    # also play each learned group against every scripted opponent (eval_vs_scripted/)
+    scripted_opponents: bool = False
+    scripted_episodes: int = 200
+
+    def __post_init__(self):
+        if self.episodes < 1 or self.scripted_episodes < 1:
+            raise ValueError(f"eval.episodes={self.episodes}, eval.scripted_episodes="
+                             f"{self.scripted_episodes}: both must be >= 1")
 
 
 @dataclass
