@@ -1,0 +1,381 @@
+"""``rcmac-report SWEEP_DIR``: the results report of a sweep (docs/results.md).
+
+Reads every run folder under ``SWEEP_DIR`` (a folder with ``config.yaml`` and
+``eval/summary.json``, as ``rcmac-train`` writes; ``--multirun`` sweeps nest them), groups
+the runs by algorithm and scenario, and writes ``SWEEP_DIR/report/``:
+
+* ``report.md``: per algorithm x scenario, the test capture and escape rates, steps to
+  capture, first-capture episode in training, training episodes, frames and updates, as
+  mean with a 95% confidence interval across seeds (:mod:`rcmac.evaluation.stats`); each
+  learned team against the scripted opponents; the budget; every run.
+* ``report.json``: the same numbers.
+* ``fig11_rcmac_vs_maddpg_C.png`` (team reward, reward per step, steps over training),
+  ``fig12_capture_rate.png`` (capture rate over training in A, B, C) and
+  ``fig13_competitor_model.png`` (the hunters' model of the evader's action beside the
+  evader's actual mean, over training): the paper's Figures 11-13.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
+
+from rcmac.envs.rules import Outcome  # noqa: E402
+from rcmac.evaluation.curves import smooth  # noqa: E402
+from rcmac.evaluation.stats import MeanCI, band, mean_ci  # noqa: E402
+
+ORDER = ["rcmac", "maddpg", "masac", "rcmac (adversarial)"]
+COLOURS = {"rcmac": "#1b9e77", "maddpg": "#d95f02", "masac": "#7570b3",
+           "rcmac (adversarial)": "#66a61e"}
+SCENARIOS = ("A", "B", "C")
+
+
+@dataclass
+class Run:
+    """One finished training run, as read from its folder."""
+
+    path: Path
+    label: str
+    scenario: str
+    seed: int
+    cfg: dict
+    summary: dict
+    train: dict = field(default_factory=dict)
+
+    def episodes(self) -> dict[str, np.ndarray]:
+        f = self.path / "metrics" / "episodes.csv"
+        return _read_csv(f) if f.exists() else {}
+
+    def log(self) -> dict[str, np.ndarray]:
+        f = self.path / "metrics" / "train.csv"
+        return _read_csv(f) if f.exists() else {}
+
+
+def _read_csv(path: Path) -> dict[str, np.ndarray]:
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return {}
+
+    def num(v):
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            return math.nan
+
+    return {k: np.array([num(r.get(k)) for r in rows]) for k in rows[0]}
+
+
+def label_of(cfg: dict) -> str:
+    """``rcmac``, ``maddpg``, ...; ``hunters X vs evader Y`` when the groups differ; RCMAC's
+    non-default ``competitor_mode`` in brackets."""
+    names = []
+    for g in ("hunters", "evader"):
+        a = cfg.get("algo", {}).get(g, {})
+        name = a.get("name", "?")
+        if name == "rcmac" and a.get("competitor_mode", "paper") != "paper":
+            name += f" ({a['competitor_mode']})"
+        names.append(name)
+    return names[0] if names[0] == names[1] else f"hunters {names[0]} vs evader {names[1]}"
+
+
+def find_runs(root: str | Path) -> list[Run]:
+    """Every finished run folder under ``root`` (``config.yaml`` + ``eval/summary.json``)."""
+    runs = []
+    for summary_file in sorted(Path(root).rglob("eval/summary.json")):
+        path = summary_file.parent.parent
+        if not (path / "config.yaml").exists():
+            continue
+        cfg = OmegaConf.to_container(OmegaConf.load(path / "config.yaml"), resolve=False)
+        train_file = path / "metrics" / "train_summary.json"
+        runs.append(Run(
+            path=path, label=label_of(cfg), scenario=str(cfg["scenario"]["name"]).upper(),
+            seed=int(cfg.get("seed", 0)), cfg=cfg,
+            summary=json.loads(summary_file.read_text()),
+            train=json.loads(train_file.read_text()) if train_file.exists() else {}))
+    return runs
+
+
+def _label_order(labels) -> list[str]:
+    known = [lab for lab in ORDER if lab in labels]
+    return known + sorted(set(labels) - set(known))
+
+
+# ------------------------------------------------------------------------- numbers
+METRICS = {  # name -> (how to read it from a run, format)
+    "capture_rate": (lambda r: r.summary.get("capture_rate"), "{:.1%}"),
+    "escape_rate": (lambda r: r.summary.get("escape_rate"), "{:.1%}"),
+    "collision_rate": (lambda r: r.summary.get("collision_rate"), "{:.1%}"),
+    "timeout_rate": (lambda r: r.summary.get("timeout_rate"), "{:.1%}"),
+    "steps_to_capture": (lambda r: r.summary.get("mean_steps_to_capture"), "{:.0f}"),
+    "first_capture_episode": (lambda r: r.summary.get("first_capture_episode_training"),
+                              "{:.0f}"),
+    "training_episodes": (lambda r: r.summary.get("training_episodes"), "{:.0f}"),
+    "frames": (lambda r: r.train.get("frames"), "{:.3g}"),
+    "updates": (lambda r: r.train.get("updates"), "{:.3g}"),
+    "hunters_reward_per_step": (lambda r: r.summary.get("hunters_reward_per_step"), "{:.2f}"),
+    "evader_reward_per_step": (lambda r: r.summary.get("evader_reward_per_step"), "{:.2f}"),
+}
+SCRIPTED = ["hunters_vs_straight", "hunters_vs_potential", "evader_vs_intercept",
+            "evader_vs_pursuit"]
+
+
+def aggregate(runs: list[Run]) -> dict[tuple[str, str], dict[str, MeanCI]]:
+    """``{(label, scenario): {metric: MeanCI across seeds}}``."""
+    cells: dict[tuple[str, str], list[Run]] = defaultdict(list)
+    for r in runs:
+        cells[(r.label, r.scenario)].append(r)
+    out = {}
+    for key, rs in cells.items():
+        row = {m: mean_ci(read(r) for r in rs) for m, (read, _) in METRICS.items()}
+        for s in SCRIPTED:
+            row[f"{s}_capture_rate"] = mean_ci(
+                r.summary.get("vs_scripted", {}).get(s, {}).get("capture_rate") for r in rs)
+        row["seeds"] = sorted(r.seed for r in rs)
+        out[key] = row
+    return out
+
+
+# ------------------------------------------------------------------------- figures
+def _episode_curves(runs: list[Run], quantity, window: int) -> tuple[np.ndarray, list]:
+    """Each run's smoothed per-episode ``quantity(episodes)``, cut to the shortest run."""
+    curves = [quantity(d) for d in (r.episodes() for r in runs) if d]
+    curves = [smooth(c, window) for c in curves if len(c)]
+    if not curves:
+        return np.array([]), []
+    n = min(len(c) for c in curves)
+    return np.arange(1, n + 1), [c[:n] for c in curves]
+
+
+def _draw_band(ax, x, curves, label, colour):
+    if not curves or len(x) == 0:
+        return
+    mean, lo, hi = band(curves)
+    ax.plot(x, mean, color=colour, label=f"{label} ({len(curves)} seeds)")
+    ax.fill_between(x, lo, hi, color=colour, alpha=0.2, lw=0)
+
+
+def _by(runs, label=None, scenario=None):
+    return [r for r in runs if (label is None or r.label == label)
+            and (scenario is None or r.scenario == scenario)]
+
+
+def plot_fig11(runs: list[Run], path: Path, scenario: str = "C", window: int = 50) -> Path | None:
+    """Team (hunters') reward per episode, reward per step and steps, over training."""
+    sel = _by(runs, scenario=scenario)
+    if not sel:
+        return None
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    panels = [
+        ("hunters' total reward per episode", lambda d: d["hunters_reward"]),
+        ("hunters' reward per step", lambda d: d["hunters_reward"] / np.maximum(d["steps"], 1)),
+        ("steps per episode", lambda d: d["steps"]),
+    ]
+    for ax, (title, q) in zip(axes, panels, strict=True):
+        for lab in _label_order({r.label for r in sel}):
+            x, curves = _episode_curves(_by(sel, label=lab), q, window)
+            _draw_band(ax, x, curves, lab, COLOURS.get(lab, "0.4"))
+        ax.set(title=title, xlabel="training episode")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Fig. 11: RCMAC vs MADDPG in scenario {scenario} "
+                 f"(mean of {window} episodes, 95% CI across seeds)")
+    return _save(fig, path)
+
+
+def plot_fig12(runs: list[Run], path: Path, window: int = 50) -> Path | None:
+    """Capture rate over training (mean of ``window`` episodes) in A, B and C."""
+    scen = [s for s in SCENARIOS if _by(runs, scenario=s)]
+    if not scen:
+        return None
+    fig, axes = plt.subplots(1, len(scen), figsize=(5 * len(scen), 4.2), squeeze=False)
+    captured = lambda d: (d["outcome"] == int(Outcome.CAPTURED)).astype(float)  # noqa: E731
+    for ax, s in zip(axes[0], scen, strict=True):
+        sel = _by(runs, scenario=s)
+        for lab in _label_order({r.label for r in sel}):
+            x, curves = _episode_curves(_by(sel, label=lab), captured, window)
+            _draw_band(ax, x, curves, lab, COLOURS.get(lab, "0.4"))
+        ax.set(title=f"scenario {s}", xlabel="training episode", ylabel="capture rate",
+               ylim=(-0.02, 1.02))
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Fig. 12: capture rate over training (mean of {window} episodes, "
+                 "95% CI across seeds)")
+    return _save(fig, path)
+
+
+def _log_curves(runs: list[Run], key: str, points: int = 100):
+    logs = [r.log() for r in runs]
+    logs = [lg for lg in logs if key in lg and "frames" in lg and np.isfinite(lg[key]).any()]
+    if not logs:
+        return np.array([]), []
+    end = min(np.nanmax(lg["frames"]) for lg in logs)
+    x = np.linspace(0, end, points)
+    curves = []
+    for lg in logs:
+        ok = np.isfinite(lg[key])
+        curves.append(np.interp(x, lg["frames"][ok], lg[key][ok]))
+    return x, curves
+
+
+def plot_fig13(runs: list[Run], path: Path, group: str = "hunters") -> Path | None:
+    """The group's model of its opponents' mean action beside their actual mean, and the
+    model's mean-square error, over training (RCMAC's rho, MADDPG's inferred policies)."""
+    key_model, key_actual = f"{group}/competitor_opponent_mean", f"{group}/opponent_action_mean"
+    key_mse = f"{group}/competitor_opponent_mse"
+    scen = [s for s in SCENARIOS if any(key_model in r.log() for r in _by(runs, scenario=s))]
+    if not scen:
+        return None
+    fig, axes = plt.subplots(2, len(scen), figsize=(5 * len(scen), 7.5), squeeze=False)
+    for j, s in enumerate(scen):
+        sel = _by(runs, scenario=s)
+        for lab in _label_order({r.label for r in sel}):
+            rs = _by(sel, label=lab)
+            c = COLOURS.get(lab, "0.4")
+            x, model = _log_curves(rs, key_model)
+            if not model:
+                continue
+            _draw_band(axes[0, j], x, model, f"{lab}: model", c)
+            x, actual = _log_curves(rs, key_actual)
+            if actual:
+                axes[0, j].plot(x, band(actual)[0], color=c, ls="--", label=f"{lab}: actual")
+            x, mse = _log_curves(rs, key_mse)
+            _draw_band(axes[1, j], x, mse, lab, c)
+        axes[0, j].set(title=f"scenario {s}: opponent's mean action", xlabel="frames")
+        axes[1, j].set(title=f"scenario {s}: model's MSE vs actual", xlabel="frames",
+                       yscale="log")
+        for ax in axes[:, j]:
+            ax.legend(fontsize=7)
+    fig.suptitle(f"Fig. 13: the {group}' competitor model of the opponent over training")
+    return _save(fig, path)
+
+
+def _save(fig, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# ------------------------------------------------------------------------ markdown
+def _budget(runs: list[Run]) -> list[str]:
+    lines = []
+    seen = set()
+    for r in runs:
+        t, a = r.cfg.get("train", {}), r.cfg.get("algo", {})
+        key = (t.get("max_minutes"), t.get("max_frames"), t.get("episodes"),
+               r.cfg.get("env", {}).get("num_envs"), tuple(a.get("hunters", {}).get(
+                   "num_cells", [])), t.get("num_threads"), r.cfg.get("eval", {}).get("episodes"))
+        if key in seen:
+            continue
+        seen.add(key)
+        minutes, frames, episodes, envs, cells, threads, test = key
+        stop = [f"{minutes} min of wall time" if minutes is not None else None,
+                f"{frames} frames" if frames is not None else None,
+                f"{episodes} episodes"]
+        lines.append(f"- training stops at the first of: {', '.join(s for s in stop if s)}; "
+                     f"{envs} games in parallel, networks {list(cells)}, "
+                     f"{threads or 'default'} torch thread(s) per run; {test} test episodes")
+    return lines
+
+
+def write_report(root: str | Path, out: str | Path | None = None,
+                 command: str | None = None) -> Path:
+    """Write ``report.md``, ``report.json`` and the figures; return the report's path."""
+    root = Path(root)
+    runs = find_runs(root)
+    if not runs:
+        raise FileNotFoundError(f"{root}: no finished runs (folders with config.yaml and "
+                                "eval/summary.json) under it")
+    out = Path(out) if out is not None else root / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    cells = aggregate(runs)
+    figs = {
+        "fig11": plot_fig11(runs, out / "fig11_rcmac_vs_maddpg_C.png"),
+        "fig12": plot_fig12(runs, out / "fig12_capture_rate.png"),
+        "fig13": plot_fig13(runs, out / "fig13_competitor_model.png"),
+    }
+    labels = _label_order({r.label for r in runs})
+    md = [f"# Results: {len(runs)} runs under `{root}`", ""]
+    if command:
+        md += ["Made by:", "", "```", command, "```", ""]
+    md += ["## Budget", "", *_budget(runs), "",
+           "Every number is the mean over seeds with its 95% confidence interval (Student's t, "
+           "scipy.stats) in brackets; test episodes are played against the learned opponent "
+           "of the same run.", ""]
+    cols = ["capture_rate", "escape_rate", "steps_to_capture", "first_capture_episode",
+            "training_episodes", "frames", "updates"]
+    md += ["## Test episodes against the learned opponent", "",
+           "| scenario | algorithm | seeds | " + " | ".join(c.replace("_", " ") for c in cols)
+           + " |", "|" + "---|" * (len(cols) + 3)]
+    for s in SCENARIOS + tuple(sorted({r.scenario for r in runs} - set(SCENARIOS))):
+        for lab in labels:
+            row = cells.get((lab, s))
+            if row is None:
+                continue
+            vals = [row[c].format(METRICS[c][1]) for c in cols]
+            md.append(f"| {s} | {lab} | {len(row['seeds'])} | " + " | ".join(vals) + " |")
+    md += ["", "Steps to capture: over the captured test episodes; first capture episode: the "
+           "training episode of the first capture, over the seeds that had one.", ""]
+    if any(r.summary.get("vs_scripted") for r in runs):
+        md += ["## Each learned team against the scripted opponents", "",
+               "Capture rate (hunters want it high, the evader low).", "",
+               "| scenario | algorithm | hunters vs straight evader | hunters vs potential "
+               "evader | evader vs intercept hunters | evader vs pursuit hunters |",
+               "|---|---|---|---|---|---|"]
+        for s in SCENARIOS:
+            for lab in labels:
+                row = cells.get((lab, s))
+                if row is None:
+                    continue
+                vals = [row[f"{k}_capture_rate"].format("{:.1%}") for k in SCRIPTED]
+                md.append(f"| {s} | {lab} | " + " | ".join(vals) + " |")
+        md.append("")
+    md += ["## Figures", ""]
+    for name, f in figs.items():
+        if f is not None:
+            md += [f"![{name}]({f.name})", ""]
+    md += ["## Runs", "", "| run | algorithm | scenario | seed | capture | escape | episodes |",
+           "|---|---|---|---|---|---|---|"]
+    for r in sorted(runs, key=lambda r: (r.scenario, labels.index(r.label), r.seed)):
+        rel = r.path.relative_to(root) if r.path.is_relative_to(root) else r.path
+        md.append(f"| `{rel}` | {r.label} | {r.scenario} | {r.seed} | "
+                  f"{r.summary.get('capture_rate', math.nan):.1%} | "
+                  f"{r.summary.get('escape_rate', math.nan):.1%} | "
+                  f"{r.summary.get('training_episodes')} |")
+    (out / "report.md").write_text("\n".join(md) + "\n")
+    as_json = {f"{lab}|{s}": {k: (v.__dict__ if isinstance(v, MeanCI) else v)
+                              for k, v in row.items()} for (lab, s), row in cells.items()}
+    (out / "report.json").write_text(json.dumps(as_json, indent=2))
+    return out / "report.md"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="rcmac-report", description=__doc__.split("\n\n")[0])
+    p.add_argument("sweep_dir", help="a folder of runs (e.g. a --multirun sweep folder)")
+    p.add_argument("--out", help="where to write the report (default: SWEEP_DIR/report)")
+    p.add_argument("--command", help="the command that made the runs, quoted in the report")
+    args = p.parse_args(argv)
+    try:
+        path = write_report(args.sweep_dir, args.out, args.command)
+    except FileNotFoundError as err:
+        print(f"rcmac-report: {err}", file=sys.stderr)
+        return 2
+    print(f"report: {path}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

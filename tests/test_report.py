@@ -1,0 +1,97 @@
+"""``rcmac-report``: reads a sweep folder, numbers across seeds with 95% intervals, figures."""
+
+import json
+import math
+
+import pytest
+import yaml
+
+from rcmac.evaluation.stats import mean_ci
+from rcmac.report import find_runs, label_of, main, write_report
+
+
+def fake_run(root, name, algo, scenario, seed, capture, first=None, episodes=120,
+             mode="paper"):
+    run = root / name
+    (run / "eval").mkdir(parents=True)
+    (run / "metrics").mkdir()
+    algo_cfg = {"name": algo, **({"competitor_mode": mode} if algo == "rcmac" else {})}
+    cfg = {"seed": seed, "scenario": {"name": scenario}, "env": {"num_envs": 8},
+           "algo": {"hunters": {**algo_cfg, "num_cells": [64, 64]}, "evader": dict(algo_cfg)},
+           "train": {"max_minutes": 1.0, "episodes": 1000, "num_threads": 1},
+           "eval": {"episodes": 50}}
+    (run / "config.yaml").write_text(yaml.safe_dump(cfg))
+    (run / "eval" / "summary.json").write_text(json.dumps({
+        "capture_rate": capture, "escape_rate": 1 - capture, "collision_rate": 0.0,
+        "timeout_rate": 0.0, "mean_steps_to_capture": 300.0 if capture else None,
+        "first_capture_episode_training": first, "training_episodes": episodes,
+        "hunters_reward_per_step": 0.1, "evader_reward_per_step": -0.1,
+        "vs_scripted": {"hunters_vs_straight": {"capture_rate": 0.5}}}))
+    (run / "metrics" / "train_summary.json").write_text(json.dumps({"frames": 1000,
+                                                                    "updates": 50}))
+    lines = ["index,outcome,steps,hunters_reward,evader_reward,frames"]
+    lines += [f"{i},{1 if i % 3 == 0 else 3},{100 + i},{i * 0.5},{-i * 0.5},{i * 10}"
+              for i in range(1, episodes + 1)]
+    (run / "metrics" / "episodes.csv").write_text("\n".join(lines) + "\n")
+    log = ["frames,hunters/competitor_opponent_mean,hunters/opponent_action_mean,"
+           "hunters/competitor_opponent_mse"]
+    log += [f"{f},{0.1 * k},{0.2},{1.0 / (k + 1)}" for k, f in enumerate(range(0, 1001, 100))]
+    (run / "metrics" / "train.csv").write_text("\n".join(log) + "\n")
+    return run
+
+
+@pytest.fixture
+def sweep(tmp_path):
+    root = tmp_path / "sweep"
+    for i, (algo, capture) in enumerate([("rcmac", 0.2), ("rcmac", 0.4), ("rcmac", 0.6),
+                                         ("maddpg", 0.0), ("maddpg", 0.1), ("maddpg", 0.2)]):
+        for scenario in ("A", "C"):
+            fake_run(root / "comparison", f"{scenario}{i}", algo, scenario, seed=i % 3,
+                     capture=capture, first=10 * (i + 1) if capture else None)
+    fake_run(root / "ablation", "0", "rcmac", "B", 0, 0.3, mode="adversarial")
+    (root / "comparison" / "unfinished").mkdir()  # a run without eval/ is skipped
+    return root
+
+
+def test_mean_ci_is_students_t_interval():
+    ci = mean_ci([0.2, 0.4, 0.6])
+    # mean 0.4, s = 0.2, sem = 0.2 / sqrt(3), t(0.975, df=2) = 4.3027
+    half = 4.302652729911275 * 0.2 / math.sqrt(3)
+    assert ci.mean == pytest.approx(0.4)
+    assert (ci.low, ci.high) == (pytest.approx(0.4 - half), pytest.approx(0.4 + half))
+    missing = mean_ci([None, 120.0, float("nan")])
+    assert missing.n == 1 and missing.total == 3 and missing.mean == 120.0
+    assert "1/3 seeds" in missing.format()
+    assert mean_ci([]).format() == "n/a"
+
+
+def test_labels_name_algorithms_and_the_ablation():
+    base = {"algo": {"hunters": {"name": "rcmac"}, "evader": {"name": "rcmac"}}}
+    assert label_of(base) == "rcmac"
+    adv = {"algo": {g: {"name": "rcmac", "competitor_mode": "adversarial"}
+                    for g in ("hunters", "evader")}}
+    assert label_of(adv) == "rcmac (adversarial)"
+    mixed = {"algo": {"hunters": {"name": "rcmac"}, "evader": {"name": "maddpg"}}}
+    assert label_of(mixed) == "hunters rcmac vs evader maddpg"
+
+
+def test_report_from_a_sweep_folder(sweep):
+    assert len(find_runs(sweep)) == 13
+    path = write_report(sweep, command="make reproduce")
+    md = path.read_text()
+    assert "make reproduce" in md
+    assert "| A | rcmac | 3 | 40.0% [" in md  # mean over the three seeds, with its interval
+    assert "| A | maddpg | 3 | 10.0% [" in md
+    assert "| B | rcmac (adversarial) | 1 | 30.0% |" in md
+    data = json.loads((path.parent / "report.json").read_text())
+    cell = data["rcmac|C"]["capture_rate"]
+    assert cell["mean"] == pytest.approx(0.4) and cell["n"] == 3
+    assert data["maddpg|A"]["first_capture_episode"]["n"] == 2  # one seed never captured
+    for fig in ("fig11_rcmac_vs_maddpg_C.png", "fig12_capture_rate.png",
+                "fig13_competitor_model.png"):
+        assert (path.parent / fig).stat().st_size > 10_000, fig
+
+
+def test_report_cli_on_an_empty_folder_is_a_clear_error(tmp_path, capsys):
+    assert main([str(tmp_path)]) == 2
+    assert "no finished runs" in capsys.readouterr().err
