@@ -136,36 +136,89 @@ def register_algorithm(cls: type[Algorithm]) -> type[Algorithm]:
     """Class decorator: make ``cls`` available as ``algo=<cls.name>``."""
     if not cls.name:
         raise ValueError(f"{cls.__name__} needs a non-empty `name`")
+    old = ALGORITHMS.get(cls.name)
+    if old is not None and old.__qualname__ != cls.__qualname__:
+        raise ValueError(f"algorithm name {cls.name!r} of {cls.__module__}.{cls.__qualname__} "
+                         f"is taken by {old.__module__}.{old.__qualname__}; choose another")
     ALGORITHMS[cls.name] = cls
     return cls
 
 
-def _load_plugins() -> None:
-    for ep in entry_points(group="rcmac.algorithms"):
-        if ep.name not in ALGORITHMS:
+PLUGIN_GROUP = "rcmac.algorithms"
+_plugin_errors: dict[str, str] = {}
+_plugins: dict[str, type[Algorithm]] = {}
+
+
+def load_plugins() -> dict[str, type[Algorithm]]:
+    """Import the algorithms of the ``rcmac.algorithms`` entry-point group into the registry.
+
+    A plugin that fails to import is reported (by :func:`algorithm_class`, when asked for)
+    and skipped: one broken package never stops the others. Returns every plugin loaded.
+    """
+    for ep in entry_points(group=PLUGIN_GROUP):
+        if ep.name in ALGORITHMS or ep.name in _plugin_errors:
+            continue
+        try:
             cls = ep.load()
-            ALGORITHMS.setdefault(getattr(cls, "name", ep.name) or ep.name, cls)
+        except Exception as err:  # noqa: BLE001 - any import failure of a third-party package
+            _plugin_errors[ep.name] = f"{ep.value}: {type(err).__name__}: {err}"
+            continue
+        if not (isinstance(cls, type) and issubclass(cls, Algorithm)):
+            _plugin_errors[ep.name] = f"{ep.value} is not an rcmac Algorithm subclass"
+            continue
+        name = cls.name or ep.name
+        if ALGORITHMS.setdefault(name, cls) is cls:  # (it may have registered itself)
+            _plugins[name] = cls
+        else:
+            _plugin_errors[ep.name] = (f"{ep.value}: the name {name!r} is taken by "
+                                       f"{ALGORITHMS[name].__module__}")
+    return dict(_plugins)
 
 
 def algorithm_class(name: str) -> type[Algorithm]:
+    """The registered algorithm ``name`` (built in, registered, or an entry-point plugin)."""
     if name not in ALGORITHMS:
-        _load_plugins()
+        load_plugins()
     if name not in ALGORITHMS:
-        raise ValueError(f"unknown algorithm {name!r}; available: {', '.join(sorted(ALGORITHMS))}"
-                         " (plugins register in the 'rcmac.algorithms' entry-point group)")
+        hint = (f"; the plugin failed to load: {_plugin_errors[name]}" if name in _plugin_errors
+                else f" (plugins register in the {PLUGIN_GROUP!r} entry-point group, or name "
+                     "the class with `_target_: package.module.Class`)")
+        raise ValueError(f"unknown algorithm {name!r}; available: "
+                         f"{', '.join(sorted(ALGORITHMS))}{hint}")
     return ALGORITHMS[name]
+
+
+def _target_class(target: str, group: str) -> type[Algorithm]:
+    from hydra.utils import get_class
+
+    try:
+        cls = get_class(target)
+    except Exception as err:  # hydra's message says what failed to import
+        raise ValueError(f"algo.{group}._target_={target!r} cannot be imported: {err}") from err
+    if not (isinstance(cls, type) and issubclass(cls, Algorithm)):
+        raise ValueError(f"algo.{group}._target_={target!r} is not an rcmac Algorithm subclass "
+                         "(see docs/extending.md)")
+    return cls
 
 
 def parse_algo_config(cfg: Mapping | DictConfig, group: str):
     """Validate a group's algorithm config against its algorithm's schema.
 
-    Unknown keys and wrong types fail here with the key named.
+    The algorithm is ``name`` (looked up in the registry and the entry-point plugins) or,
+    given ``_target_: package.module.Class``, that class. Unknown keys and wrong types fail
+    here with the key named.
     """
     raw = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
-    name = raw.get("name")
-    if not name:
-        raise ValueError(f"algo for group {group!r} needs a `name` (e.g. rcmac)")
-    cls = algorithm_class(name)
+    target = raw.pop("_target_", None)
+    if target:
+        cls = _target_class(target, group)
+        raw.setdefault("name", cls.name)
+    else:
+        if not raw.get("name"):
+            raise ValueError(f"algo for group {group!r} needs a `name` (e.g. rcmac) or a "
+                             "`_target_` class")
+        cls = algorithm_class(raw["name"])
+    name = raw["name"]
     schema = OmegaConf.structured(cls.config_class)
     try:
         merged = OmegaConf.merge(schema, raw)

@@ -116,6 +116,17 @@ class EvalJobConfig:
 
 
 def register_configs() -> None:
+    """The schemas, and a config for every entry-point plugin algorithm: ``algo=<name>``
+    (both groups) and ``agent@algo.<group>=<name>`` (one group) then work like the built-in
+    ones, with the plugin's config dataclass as the schema."""
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
     cs.store(name="eval_schema", node=EvalJobConfig)
+    from omegaconf import OmegaConf
+
+    from rcmac.training.algorithms import load_plugins
+
+    for name, cls in load_plugins().items():
+        node = OmegaConf.structured(cls.config_class)
+        cs.store(group="agent", name=name, node=node)
+        cs.store(group="algo", name=name, node={"hunters": node, "evader": node})
