@@ -115,19 +115,22 @@ def _label_order(labels) -> list[str]:
 
 
 # ------------------------------------------------------------------------- numbers
-METRICS = {  # name -> (how to read it from a run, format)
-    "capture_rate": (lambda r: r.summary.get("capture_rate"), "{:.1%}"),
-    "escape_rate": (lambda r: r.summary.get("escape_rate"), "{:.1%}"),
-    "collision_rate": (lambda r: r.summary.get("collision_rate"), "{:.1%}"),
-    "timeout_rate": (lambda r: r.summary.get("timeout_rate"), "{:.1%}"),
-    "steps_to_capture": (lambda r: r.summary.get("mean_steps_to_capture"), "{:.0f}"),
+RATE, COUNT, ANY = (0.0, 1.0), (0.0, math.inf), None  # each quantity's range
+METRICS = {  # name -> (how to read it from a run, format, range)
+    "capture_rate": (lambda r: r.summary.get("capture_rate"), "{:.1%}", RATE),
+    "escape_rate": (lambda r: r.summary.get("escape_rate"), "{:.1%}", RATE),
+    "collision_rate": (lambda r: r.summary.get("collision_rate"), "{:.1%}", RATE),
+    "timeout_rate": (lambda r: r.summary.get("timeout_rate"), "{:.1%}", RATE),
+    "steps_to_capture": (lambda r: r.summary.get("mean_steps_to_capture"), "{:.0f}", COUNT),
     "first_capture_episode": (lambda r: r.summary.get("first_capture_episode_training"),
-                              "{:.0f}"),
-    "training_episodes": (lambda r: r.summary.get("training_episodes"), "{:.0f}"),
-    "frames": (lambda r: r.train.get("frames"), "{:.3g}"),
-    "updates": (lambda r: r.train.get("updates"), "{:.3g}"),
-    "hunters_reward_per_step": (lambda r: r.summary.get("hunters_reward_per_step"), "{:.2f}"),
-    "evader_reward_per_step": (lambda r: r.summary.get("evader_reward_per_step"), "{:.2f}"),
+                              "{:.0f}", COUNT),
+    "training_episodes": (lambda r: r.summary.get("training_episodes"), "{:.0f}", COUNT),
+    "frames": (lambda r: r.train.get("frames"), "{:.3g}", COUNT),
+    "updates": (lambda r: r.train.get("updates"), "{:.3g}", COUNT),
+    "hunters_reward_per_step": (lambda r: r.summary.get("hunters_reward_per_step"), "{:.2f}",
+                                ANY),
+    "evader_reward_per_step": (lambda r: r.summary.get("evader_reward_per_step"), "{:.2f}",
+                               ANY),
 }
 SCRIPTED = ["hunters_vs_straight", "hunters_vs_potential", "evader_vs_intercept",
             "evader_vs_pursuit"]
@@ -140,10 +143,12 @@ def aggregate(runs: list[Run]) -> dict[tuple[str, str], dict[str, MeanCI]]:
         cells[(r.label, r.scenario)].append(r)
     out = {}
     for key, rs in cells.items():
-        row = {m: mean_ci(read(r) for r in rs) for m, (read, _) in METRICS.items()}
+        row = {m: mean_ci((read(r) for r in rs), bounds=rng)
+               for m, (read, _, rng) in METRICS.items()}
         for s in SCRIPTED:
             row[f"{s}_capture_rate"] = mean_ci(
-                r.summary.get("vs_scripted", {}).get(s, {}).get("capture_rate") for r in rs)
+                (r.summary.get("vs_scripted", {}).get(s, {}).get("capture_rate") for r in rs),
+                bounds=RATE)
         row["seeds"] = sorted(r.seed for r in rs)
         out[key] = row
     return out
@@ -160,10 +165,10 @@ def _episode_curves(runs: list[Run], quantity, window: int) -> tuple[np.ndarray,
     return np.arange(1, n + 1), [c[:n] for c in curves]
 
 
-def _draw_band(ax, x, curves, label, colour):
+def _draw_band(ax, x, curves, label, colour, bounds=None):
     if not curves or len(x) == 0:
         return
-    mean, lo, hi = band(curves)
+    mean, lo, hi = band(curves, bounds=bounds)
     ax.plot(x, mean, color=colour, label=f"{label} ({len(curves)} seeds)")
     ax.fill_between(x, lo, hi, color=colour, alpha=0.2, lw=0)
 
@@ -190,7 +195,7 @@ def plot_fig11(runs: list[Run], path: Path, scenario: str = "C", window: int = 5
             _draw_band(ax, x, curves, lab, COLOURS.get(lab, "0.4"))
         ax.set(title=title, xlabel="training episode")
         ax.legend(fontsize=8)
-    fig.suptitle(f"Fig. 11: RCMAC vs MADDPG in scenario {scenario} "
+    fig.suptitle(f"Fig. 11: RCMAC vs MADDPG (and MASAC) in scenario {scenario} "
                  f"(mean of {window} episodes, 95% CI across seeds)")
     return _save(fig, path)
 
@@ -206,7 +211,7 @@ def plot_fig12(runs: list[Run], path: Path, window: int = 50) -> Path | None:
         sel = _by(runs, scenario=s)
         for lab in _label_order({r.label for r in sel}):
             x, curves = _episode_curves(_by(sel, label=lab), captured, window)
-            _draw_band(ax, x, curves, lab, COLOURS.get(lab, "0.4"))
+            _draw_band(ax, x, curves, lab, COLOURS.get(lab, "0.4"), bounds=RATE)
         ax.set(title=f"scenario {s}", xlabel="training episode", ylabel="capture rate",
                ylim=(-0.02, 1.02))
         ax.legend(fontsize=8)
@@ -313,8 +318,8 @@ def write_report(root: str | Path, out: str | Path | None = None,
         md += ["Made by:", "", "```", command, "```", ""]
     md += ["## Budget", "", *_budget(runs), "",
            "Every number is the mean over seeds with its 95% confidence interval (Student's t, "
-           "scipy.stats) in brackets; test episodes are played against the learned opponent "
-           "of the same run.", ""]
+           "scipy.stats) in brackets, cut to the quantity's range (rates to [0, 1]); test "
+           "episodes are played against the learned opponent of the same run.", ""]
     cols = ["capture_rate", "escape_rate", "steps_to_capture", "first_capture_episode",
             "training_episodes", "frames", "updates"]
     md += ["## Test episodes against the learned opponent", "",

@@ -63,6 +63,8 @@ def test_mean_ci_is_students_t_interval():
     assert missing.n == 1 and missing.total == 3 and missing.mean == 120.0
     assert "1/3 seeds" in missing.format()
     assert mean_ci([]).format() == "n/a"
+    rate = mean_ci([0.0, 0.0, 1.0], bounds=(0.0, 1.0))  # a rate's interval stays in [0, 1]
+    assert rate.low == 0.0 and rate.high == 1.0 and mean_ci([0.0, 0.0, 1.0]).low < 0
 
 
 def test_labels_name_algorithms_and_the_ablation():

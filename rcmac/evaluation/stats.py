@@ -38,8 +38,13 @@ class MeanCI:
         return text
 
 
-def mean_ci(values: Iterable[float | None], confidence: float = 0.95) -> MeanCI:
-    """The mean of ``values`` with its t interval; ``None``/NaN entries are skipped."""
+def mean_ci(values: Iterable[float | None], confidence: float = 0.95,
+            bounds: tuple[float, float] | None = None) -> MeanCI:
+    """The mean of ``values`` with its t interval; ``None``/NaN entries are skipped.
+
+    ``bounds``: the quantity's range (``(0, 1)`` for a rate); the interval is cut to it (with
+    3 seeds a t interval of a rate easily reaches below 0 or above 1).
+    """
     raw = list(values)
     x = np.array([v for v in raw if v is not None and not math.isnan(float(v))], dtype=float)
     n = len(x)
@@ -50,12 +55,16 @@ def mean_ci(values: Iterable[float | None], confidence: float = 0.95) -> MeanCI:
         return MeanCI(mean, mean if n > 1 else math.nan, mean if n > 1 else math.nan, n,
                       len(raw))
     low, high = stats.t.interval(confidence, df=n - 1, loc=mean, scale=stats.sem(x))
+    if bounds is not None:
+        low, high = max(float(low), bounds[0]), min(float(high), bounds[1])
     return MeanCI(mean, float(low), float(high), n, len(raw))
 
 
-def band(curves: list[np.ndarray], confidence: float = 0.95
+def band(curves: list[np.ndarray], confidence: float = 0.95,
+         bounds: tuple[float, float] | None = None
          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pointwise mean and t interval of equally long curves (one per seed)."""
+    """Pointwise mean and t interval of equally long curves (one per seed), cut to
+    ``bounds`` if given."""
     y = np.stack(curves)
     mean = y.mean(0)
     if len(curves) < 2:
@@ -63,4 +72,7 @@ def band(curves: list[np.ndarray], confidence: float = 0.95
     sem = stats.sem(y, axis=0)
     half = sem * stats.t.ppf(0.5 + confidence / 2, df=len(curves) - 1)
     half = np.nan_to_num(half)
-    return mean, mean - half, mean + half
+    lo, hi = mean - half, mean + half
+    if bounds is not None:
+        lo, hi = np.clip(lo, *bounds), np.clip(hi, *bounds)
+    return mean, lo, hi
