@@ -15,13 +15,62 @@ CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 register_configs()
 
 
+#: what ``rcmac-train resume=RUN_DIR ...`` may change; everything else is the run's own
+RESUMABLE = ("train.episodes", "train.max_frames", "train.max_minutes", "train.progress",
+             "train.checkpoint_every_min", "train.checkpoint_every_batches",
+             "train.keep_checkpoints", "train.log_every_batches", "eval.", "logger.mode",
+             "logger.init_timeout_s", "resume")
+
+
+def resume_config(cfg: DictConfig, state: dict, overrides: list[str]) -> DictConfig:
+    """The config of a resumed run: the checkpoint's own, with the budget, evaluation and
+    logging keys that ``overrides`` (the command line) name taken from ``cfg``."""
+    from omegaconf import OmegaConf
+
+    from rcmac.training.config import ConfigError
+
+    saved = OmegaConf.create(state["config"])
+    for o in overrides:
+        key = o.partition("=")[0].lstrip("+~")
+        if key.startswith("hydra") or key == "resume":
+            continue
+        if not any(key == a or (a.endswith(".") and key.startswith(a)) for a in RESUMABLE):
+            raise ConfigError(
+                f"{key}: a resumed run keeps its own config; only the budget, evaluation and "
+                f"logging keys can change ({', '.join(a.rstrip('.') for a in RESUMABLE[:-1])})")
+        OmegaConf.update(saved, key, OmegaConf.select(cfg, key), merge=True, force_add=True)
+    saved.resume = str(state["path"])
+    ckpt = Path(state["path"]).resolve()
+    saved.run_dir = str(ckpt.parent.parent if ckpt.parent.name == "checkpoints" else ckpt.parent)
+    return saved
+
+
+def _task_overrides() -> list[str]:
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        return list(HydraConfig.get().overrides.task)
+    except ValueError:  # not under @hydra.main (called from Python)
+        return []
+
+
 def run_training(cfg: DictConfig) -> dict:
-    """Train both groups, draw the curves, play the test episodes; return the test summary."""
+    """Train both groups, draw the curves, play the test episodes; return the test summary.
+
+    With ``resume=RUN_DIR`` (or a checkpoint file) the run continues from its newest
+    checkpoint, in its own folder, exactly where it stopped.
+    """
     from rcmac.evaluation.curves import plot_training_curves
     from rcmac.evaluation.evaluate import evaluate_against_scripted, evaluate_algorithms
-    from rcmac.training.trainer import Trainer
+    from rcmac.training.config import validate_config
+    from rcmac.training.trainer import Trainer, resume_state
 
-    trainer = Trainer(cfg)
+    state = None
+    if cfg.get("resume"):
+        state = resume_state(cfg.resume, map_location=cfg.device)
+        cfg = resume_config(cfg, state, _task_overrides())
+    validate_config(cfg)
+    trainer = Trainer(cfg, resume=state)
     train_summary = trainer.train()
     run = trainer.run_dir
     if (run / "metrics" / "episodes.csv").exists():
@@ -52,10 +101,64 @@ def run_training(cfg: DictConfig) -> dict:
     return summary
 
 
+def _fail(message: str, code: int) -> None:
+    print(f"rcmac-train: {message}", file=sys.stderr)
+    sys.exit(code)
+
+
+def _multirun() -> bool:
+    try:
+        from hydra.core.hydra_config import HydraConfig
+        from hydra.types import RunMode
+
+        return HydraConfig.get().mode == RunMode.MULTIRUN
+    except ValueError:
+        return False
+
+
+def _drop_empty_hydra_dir() -> None:
+    """Remove the output folder Hydra made for this job if only Hydra's files are in it."""
+    import shutil
+
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        out = Path(HydraConfig.get().runtime.output_dir)
+    except (ValueError, AttributeError):
+        return
+    if out.is_dir() and {p.name for p in out.iterdir()} <= {".hydra", "cli.log",
+                                                            f"{HydraConfig.get().job.name}.log"}:
+        shutil.rmtree(out, ignore_errors=True)
+
+
 @hydra.main(config_path=CONF_DIR, config_name="config", version_base="1.3")
 def train(cfg: DictConfig) -> float:
-    """``rcmac-train``; returns the test capture rate (the objective of sweeps)."""
-    return float(run_training(cfg)["capture_rate"])
+    """``rcmac-train``; returns the test capture rate (the objective of sweeps).
+
+    A bad config value exits with status 2 and one line naming it (nothing is left behind);
+    SIGTERM/SIGINT write a checkpoint and exit with 128 + the signal; NaN/inf in training
+    exits with status 1, keeping the last good checkpoint.
+    """
+    from rcmac.training.checkpoint import CheckpointError
+    from rcmac.training.config import ConfigError
+    from rcmac.training.trainer import TrainingDiverged, TrainingInterrupted
+
+    if _multirun():  # a sweep's launcher reports each job's error itself
+        return float(run_training(cfg)["capture_rate"])
+    try:
+        return float(run_training(cfg)["capture_rate"])
+    except (ConfigError, CheckpointError) as err:
+        if not cfg.get("resume"):
+            _drop_empty_hydra_dir()
+        _fail(str(err), 2)
+    except TrainingInterrupted as err:
+        run = err.checkpoint.parent.parent
+        _fail(f"{err}\n  continue with: rcmac-train resume={run}", 128 + err.signum)
+    except TrainingDiverged as err:
+        _fail(str(err), 1)
+    finally:
+        if cfg.get("resume"):
+            _drop_empty_hydra_dir()  # the resumed run writes into its own folder
 
 
 @hydra.main(config_path=CONF_DIR, config_name="eval", version_base="1.3")

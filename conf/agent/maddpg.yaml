@@ -11,5 +11,6 @@ inference_entropy: 1.0e-3
 num_cells: [256, 256]
 activation: relu
 share_params: true
-grad_clip: 10.0
+grad_clip: 10.0         # gradient-norm limit of every network (null: none)
+grad_clip_per_network: {}  # per network, e.g. {actor: 1.0, qvalue: 10.0}
 frozen: false

@@ -12,7 +12,8 @@ competitor_mode: paper # paper | adversarial
 num_cells: [256, 256]
 activation: relu
 share_params: true     # one network per group (with an agent id) or one per agent
-grad_clip: 10.0
+grad_clip: 10.0         # gradient-norm limit of every network (null: none)
+grad_clip_per_network: {}  # per network, e.g. {actor: 1.0, qvalue: 10.0}
 prior_window: 1024     # fit the prior on the newest 1024 transitions (SPEC 3.1); null: the minibatch
 prior_weight_decay: 1.0e-4
 frozen: false

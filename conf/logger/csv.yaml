@@ -1,1 +1,2 @@
 backend: csv
+init_timeout_s: 30.0

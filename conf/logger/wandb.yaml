@@ -5,3 +5,4 @@ entity: null
 mode: offline
 run_name: null
 tags: []
+init_timeout_s: 30.0   # give up on wandb after this long, log CSV only

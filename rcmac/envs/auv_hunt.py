@@ -429,6 +429,22 @@ class AUVHuntEnv(EnvBase):
         """TorchRL-style group map: agent names per group."""
         return {"hunters": [f"hunter_{i}" for i in range(self.n_hunters)], "evader": ["evader"]}
 
+    def game_state(self) -> dict[str, torch.Tensor]:
+        """Everything that decides the games from here on: every vehicle's state, the step
+        counters and the env's own random generator (start jitter, random starts)."""
+        return {"eta": self._eta.clone(), "steps": self._steps.clone(),
+                "generator": self._generator.get_state()}
+
+    def load_game_state(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore :meth:`game_state` (an exact resume continues the same games)."""
+        eta = state["eta"].to(device=self.device, dtype=self._eta.dtype)
+        if eta.shape != self._eta.shape:
+            raise ValueError(f"game state of shape {tuple(eta.shape)} does not fit this env "
+                             f"({tuple(self._eta.shape)}: [7, hunters + 1, num_envs])")
+        self._eta = eta.clone()
+        self._steps = state["steps"].to(self.device).clone()
+        self._generator.set_state(state["generator"])
+
     @property
     def eta(self) -> torch.Tensor:
         """``[num_envs, n_hunters + 1, 7]`` current physical states (a copy)."""

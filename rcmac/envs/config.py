@@ -34,6 +34,23 @@ class ScenarioConfig:
     hunter_starts: list[list[float]] | None = None
     evader_start: list[float] | None = None
 
+    def __post_init__(self):
+        from rcmac.envs.scenarios import SCENARIOS
+
+        if str(self.name).upper() not in {s.upper() for s in SCENARIOS}:
+            raise ValueError(f"scenario.name={self.name!r}: one of {', '.join(SCENARIOS)}")
+        if self.n_hunters is not None and self.n_hunters < 1:
+            raise ValueError(f"scenario.n_hunters={self.n_hunters}: the game needs at least "
+                             "1 hunter")
+        if self.start_jitter < 0:
+            raise ValueError(f"scenario.start_jitter={self.start_jitter}: must be >= 0 (m)")
+        if self.random_margin < 0:
+            raise ValueError(f"scenario.random_margin={self.random_margin}: must be >= 0 (m)")
+        for name in ("hunter_v_max", "evader_v_max"):
+            v = getattr(self, name)
+            if v is not None and v <= 0:
+                raise ValueError(f"scenario.{name}={v}: must be > 0 (m/s)")
+
 
 @dataclass
 class EnvConfig:
@@ -44,6 +61,23 @@ class EnvConfig:
     compile_step: bool = False
     game: GameParams = field(default_factory=GameParams)
     reward: RewardParams = field(default_factory=RewardParams)
+
+    def __post_init__(self):
+        if self.num_envs < 1:
+            raise ValueError(f"env.num_envs={self.num_envs}: must be >= 1 (games run at once)")
+        check_device(self.device, "env.device")
+
+
+def check_device(device: str, key: str) -> None:
+    """``device`` must name a torch device that this machine has."""
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError) as err:
+        raise ValueError(f"{key}={device!r}: not a torch device (cpu, cuda, cuda:1, ...)") from err
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"{key}={device!r}: no CUDA device is available here; use cpu")
 
 
 def to_plain(cfg: Any) -> Any:

@@ -62,6 +62,12 @@ class GameParams:
             problems.append(f"max_steps={self.max_steps}: must be >= 1")
         if self.capture_rule not in ("paper", "contact"):
             problems.append(f"capture_rule={self.capture_rule!r}: 'paper' or 'contact'")
+        if self.capture_centroid_radius > self.capture_ring_radius:
+            problems.append(
+                f"capture_centroid_radius={self.capture_centroid_radius} > capture_ring_radius="
+                f"{self.capture_ring_radius}: with every hunter inside the ring the centroid is "
+                "too, so the centroid test would never decide; keep it <= the ring"
+            )
         if self.capture_contact_radius > self.capture_ring_radius:
             problems.append(
                 f"capture_contact_radius={self.capture_contact_radius} > capture_ring_radius="

@@ -14,6 +14,7 @@ group (see ``docs/extending.md``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -102,22 +103,35 @@ class Algorithm(nn.Module):
             for k, p in networks.items()
         }
         self.optimizers = {k: adam(p, lr, wd.get(k, 0.0)) for k, p in self._param_groups.items()}
+        self.__dict__.pop("_clip_limits", None)
+        self.grad_clip_limits()  # a wrong network name fails here, before training
 
     def gradient_step(self, out: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """Sum the ``loss_*`` entries of ``out``, one backward, clip, step every optimiser and
-        the target networks; returns ``out`` detached (the update's metrics).
+        """Sum the ``loss_*`` entries of ``out``, one backward, clip each network's gradient,
+        step every optimiser and the target networks; returns ``out`` detached (the update's
+        metrics).
 
         Each loss term must reach only its own network's parameters (the loss modules detach
         the rest), so a single backward of the sum gives every network its own gradient.
+        A non-finite loss or gradient raises :class:`NonFiniteError` naming it, before any
+        parameter moves.
         """
-        losses = [v for k, v in out.items() if k.startswith("loss_")]
+        names = [k for k in out if k.startswith("loss_")]
+        losses = torch.stack([out[k] for k in names])
+        if not bool(torch.isfinite(losses).all()):
+            bad = [f"{k}={float(out[k].detach())}" for k in names if not torch.isfinite(out[k])]
+            raise NonFiniteError(f"non-finite loss {', '.join(bad)}")
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
-        torch.stack(losses).sum().backward()
-        clip = getattr(self.cfg, "grad_clip", None)
-        if clip:
-            for params in self._param_groups.values():
-                torch.nn.utils.clip_grad_norm_(params, clip)
+        losses.sum().backward()
+        limits = self.grad_clip_limits()
+        norms = [torch.nn.utils.clip_grad_norm_(params, limits.get(k, math.inf))
+                 for k, params in self._param_groups.items()]
+        if not bool(torch.isfinite(torch.stack(norms)).all()):
+            bad = [f"{k} (norm {float(n)})" for k, n in zip(self._param_groups, norms,
+                                                           strict=True) if not torch.isfinite(n)]
+            raise NonFiniteError(f"non-finite gradient of the {', '.join(bad)} network(s), "
+                                 f"from {', '.join(names)}")
         for opt in self.optimizers.values():
             opt.step()
         updater = getattr(self, "target_updater", None)
@@ -125,8 +139,33 @@ class Algorithm(nn.Module):
             updater.step()
         return {k: v.detach() for k, v in out.items()}
 
+    def grad_clip_limits(self) -> dict[str, float]:
+        """Each network's gradient-norm limit: ``grad_clip`` for all, replaced per network by
+        ``grad_clip_per_network`` (e.g. ``{qvalue: 10, actor: 1}``)."""
+        cache = self.__dict__.get("_clip_limits")
+        if cache is not None:
+            return cache
+        default = getattr(self.cfg, "grad_clip", None)
+        per = dict(getattr(self.cfg, "grad_clip_per_network", None) or {})
+        unknown = sorted(set(per) - set(self._param_groups))
+        if unknown:
+            raise ValueError(f"algo.{self.spec.group}.grad_clip_per_network: unknown network(s) "
+                             f"{unknown}; this algorithm's networks are "
+                             f"{sorted(self._param_groups)}")
+        for k, v in per.items():
+            if v is not None and v <= 0:
+                raise ValueError(f"algo.{self.spec.group}.grad_clip_per_network.{k}={v}: "
+                                 "must be > 0 (or null: no clipping)")
+        limits = {k: per.get(k, default) for k in self._param_groups}
+        self._clip_limits = {k: v for k, v in limits.items() if v}
+        return self._clip_limits
+
     def optimizer_state(self) -> dict:
         return {k: o.state_dict() for k, o in getattr(self, "optimizers", {}).items()}
+
+
+class NonFiniteError(FloatingPointError):
+    """A loss, gradient or parameter became NaN or infinite; the message names which."""
 
 
 ALGORITHMS: dict[str, type[Algorithm]] = {}
@@ -222,9 +261,15 @@ def parse_algo_config(cfg: Mapping | DictConfig, group: str):
     schema = OmegaConf.structured(cls.config_class)
     try:
         merged = OmegaConf.merge(schema, raw)
-    except Exception as err:  # omegaconf's messages name the key
-        raise ValueError(f"algo config for group {group!r} ({name}): {err}") from err
-    return cls, OmegaConf.to_object(merged)
+    except Exception as err:  # an unknown key or a wrong type
+        key = getattr(err, "full_key", None)
+        msg = (getattr(err, "msg", None) or str(err)).splitlines()[0]
+        where = f"algo.{group}.{key}" if key else f"algo.{group}"
+        raise ValueError(f"{where}: {msg} ({name} config)") from err
+    try:
+        return cls, OmegaConf.to_object(merged)
+    except ValueError as err:  # the schema's range checks: "key=value: what is allowed"
+        raise ValueError(f"algo.{group}.{str(err).splitlines()[0]}") from err
 
 
 def build_algorithm(cfg: Mapping | DictConfig, spec: GroupSpec, device, env=None) -> Algorithm:
@@ -240,6 +285,15 @@ def adam(params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
         return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
     except (RuntimeError, TypeError):  # pragma: no cover - older builds / devices
         return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay)
+
+
+def _check_target_entropy(value) -> None:
+    if value == "auto":
+        return
+    try:
+        float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"target_entropy={value!r}: 'auto' (-action_dim) or a number") from None
 
 
 # ------------------------------------------------------------------------- RCMAC
@@ -260,7 +314,8 @@ class RCMACConfig:
     num_cells: list[int] = field(default_factory=lambda: [256, 256])
     activation: str = "relu"
     share_params: bool = True
-    grad_clip: float | None = 10.0
+    grad_clip: float | None = 10.0  # gradient-norm limit of every network (null: none)
+    grad_clip_per_network: dict[str, float] = field(default_factory=dict)  # e.g. {actor: 1}
     prior_window: int | None = 1024  # fit P on this many newest transitions (None: minibatch)
     prior_weight_decay: float = 1e-4
     frozen: bool = False
@@ -276,6 +331,15 @@ class RCMACConfig:
             raise ValueError(f"num_cells={self.num_cells}: positive layer widths")
         if self.prior_window is not None and self.prior_window < 1:
             raise ValueError(f"prior_window={self.prior_window}: >= 1, or null for the minibatch")
+        for key, allowed in (("rho_action", ("fresh", "buffer")),
+                             ("competitor_mode", ("paper", "adversarial"))):
+            if getattr(self, key) not in allowed:
+                raise ValueError(f"{key}={getattr(self, key)!r}: one of {', '.join(allowed)}")
+        if self.alpha_init <= 0:
+            raise ValueError(f"alpha_init={self.alpha_init}: must be > 0")
+        if self.prior_weight_decay < 0:
+            raise ValueError(f"prior_weight_decay={self.prior_weight_decay}: must be >= 0")
+        _check_target_entropy(self.target_entropy)
 
 
 @register_algorithm

@@ -29,7 +29,12 @@ from torchrl.objectives import DDPGLoss, SACLoss, SoftUpdate, ValueEstimators
 from rcmac.modules import CompetitorModel
 from rcmac.modules.baselines import CentralCritic, DeterministicActor, GaussianActor, NoisyPolicy
 from rcmac.objectives.policy_inference import PolicyInferenceLoss
-from rcmac.training.algorithms import Algorithm, GroupSpec, register_algorithm
+from rcmac.training.algorithms import (
+    Algorithm,
+    GroupSpec,
+    _check_target_entropy,
+    register_algorithm,
+)
 
 
 @dataclass
@@ -40,7 +45,8 @@ class _CommonConfig:
     num_cells: list[int] = field(default_factory=lambda: [256, 256])
     activation: str = "relu"
     share_params: bool = True
-    grad_clip: float | None = 10.0
+    grad_clip: float | None = 10.0  # gradient-norm limit of every network (null: none)
+    grad_clip_per_network: dict[str, float] = field(default_factory=dict)  # e.g. {actor: 1}
     frozen: bool = False
 
     def __post_init__(self):
@@ -78,6 +84,12 @@ class MASACConfig(_CommonConfig):
     fixed_alpha: bool = False
     target_entropy: Any = "auto"
 
+    def __post_init__(self):
+        super().__post_init__()
+        if self.alpha_init <= 0:
+            raise ValueError(f"alpha_init={self.alpha_init}: must be > 0")
+        _check_target_entropy(self.target_entropy)
+
 
 @register_algorithm
 class MASAC(Algorithm):
@@ -107,6 +119,8 @@ class MASAC(Algorithm):
                             target_entropy=target_entropy, delay_qvalue=True)
         _group_keys(self.loss, g, action=(g, "action"))
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
+        _ = self.loss.target_entropy  # SACLoss makes this buffer lazily: make it now, so that
+        # a fresh instance loads a checkpoint's state_dict (rcmac-eval, resume)
         self.loss.to(device)
         self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
         self.policy = actor

@@ -9,7 +9,8 @@ from typing import Any
 
 import torch
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: adds what an exact resume needs (RNG, replay, games, log rows)
+READABLE_VERSIONS = (1, 2)
 
 
 class CheckpointError(RuntimeError):
@@ -54,8 +55,34 @@ def load_checkpoint(path: str | Path, map_location="cpu") -> dict[str, Any]:
                               f"torch file): {type(err).__name__}: {err}") from err
     if not isinstance(state, dict) or "format_version" not in state:
         raise CheckpointError(f"{path}: not an rcmac checkpoint (no format_version)")
-    if state["format_version"] != FORMAT_VERSION:
+    if state["format_version"] not in READABLE_VERSIONS:
         raise CheckpointError(f"{path}: checkpoint format {state['format_version']}, this "
-                              f"version of rcmac reads format {FORMAT_VERSION}")
+                              f"version of rcmac reads formats {READABLE_VERSIONS}")
     state["path"] = str(path)
     return state
+
+
+def link_or_copy(src: Path, dst: Path) -> Path:
+    """Make ``dst`` the same file as ``src`` (a hard link, else a copy), replacing it
+    atomically: a reader never sees a half-written ``dst``."""
+    src, dst = Path(src), Path(dst)
+    tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
+    tmp.unlink(missing_ok=True)
+    try:
+        os.link(src, tmp)
+    except OSError:
+        import shutil
+
+        shutil.copyfile(src, tmp)
+    os.replace(tmp, dst)
+    return dst
+
+
+def keep_newest(folder: Path, pattern: str, keep: int) -> list[Path]:
+    """Delete all but the ``keep`` newest (by name) files matching ``pattern``; return those
+    deleted."""
+    files = sorted(Path(folder).glob(pattern))
+    old = files[:-keep] if keep > 0 else files
+    for f in old:
+        f.unlink(missing_ok=True)
+    return old

@@ -28,15 +28,29 @@ class TrainConfig:
     batch_size: int = 256  # minibatch (paper Table 1)
     buffer_size: int = 100_000  # transitions per group (the paper prints 1024)
     warmup_frames: int = 2048  # transitions in the buffer before the first update
-    checkpoint_every_min: float = 2.0
+    checkpoint_every_min: float | None = 2.0  # checkpoints/ckpt_<batch>.pt on this interval
+    checkpoint_every_batches: int | None = None  # ... or every this many collected batches
+    keep_checkpoints: int = 3  # the newest K interval checkpoints are kept
+    checkpoint_buffers: bool = True  # replay contents in checkpoints (exact resume)
     log_every_batches: int = 10
     progress: bool = True
     num_threads: int | None = None  # torch intra-op threads (None: torch's default)
 
     def __post_init__(self):
-        for name in ("episodes", "steps_per_batch", "batch_size", "buffer_size"):
+        for name in ("episodes", "steps_per_batch", "batch_size", "buffer_size",
+                     "log_every_batches", "keep_checkpoints"):
             if getattr(self, name) < 1:
                 raise ValueError(f"train.{name}={getattr(self, name)}: must be >= 1")
+        for name in ("max_frames", "checkpoint_every_batches", "num_threads"):
+            v = getattr(self, name)
+            if v is not None and v < 1:
+                raise ValueError(f"train.{name}={v}: must be >= 1, or null")
+        for name in ("max_minutes", "checkpoint_every_min"):
+            v = getattr(self, name)
+            if v is not None and v <= 0:
+                raise ValueError(f"train.{name}={v}: must be > 0, or null")
+        if self.warmup_frames < 0:
+            raise ValueError(f"train.warmup_frames={self.warmup_frames}: must be >= 0")
         if self.updates_per_batch < 0:
             raise ValueError(f"train.updates_per_batch={self.updates_per_batch}: must be >= 0")
         if self.warmup_frames > self.buffer_size:
@@ -77,8 +91,11 @@ class LoggerConfig:
     mode: str = "offline"
     run_name: str | None = None
     tags: list[str] = field(default_factory=list)
+    init_timeout_s: float = 30.0  # give up on wandb (and log CSV only) after this long
 
     def __post_init__(self):
+        if self.init_timeout_s <= 0:
+            raise ValueError(f"logger.init_timeout_s={self.init_timeout_s}: must be > 0")
         if self.backend not in ("csv", "wandb"):
             raise ValueError(f"logger.backend={self.backend!r}: csv or wandb")
         if self.mode not in ("offline", "online", "disabled"):
@@ -92,6 +109,7 @@ class Config:
     seed: int = 0
     device: str = "cpu"
     run_dir: str = "."
+    resume: str | None = None  # a run folder (or checkpoint) to continue: rcmac-train resume=DIR
     env: EnvConfig = field(default_factory=EnvConfig)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     algo: dict[str, Any] = field(default_factory=dict)
@@ -113,6 +131,47 @@ class EvalJobConfig:
     seed: int = 12345
     out_dir: str | None = None  # default: <run>/eval next to the checkpoint's run
     device: str = "cpu"
+
+
+class ConfigError(ValueError):
+    """A config value is wrong: the message names the key, the value and what is allowed."""
+
+
+def validate_config(cfg) -> None:
+    """Check every group of a composed training config, before anything runs.
+
+    Hydra has already refused unknown keys and wrong types; this runs each schema's range
+    checks (the dataclasses' ``__post_init__``), builds the scenario, and validates each
+    group's algorithm config against its algorithm's schema. Raises :class:`ConfigError`
+    with a one-line message.
+    """
+    from omegaconf import OmegaConf
+
+    from rcmac.envs.config import check_device, make_scenario
+    from rcmac.training.algorithms import parse_algo_config
+
+    def check(key, fn):
+        try:
+            fn()
+        except ConfigError:
+            raise
+        except (ValueError, TypeError) as err:
+            msg = str(err).splitlines()[0]
+            raise ConfigError(msg if msg.startswith(key) else f"{key}: {msg}") from err
+
+    for key in ("env", "scenario", "train", "eval", "logger"):
+        check(key, lambda k=key: OmegaConf.to_object(cfg[k]))
+    check("scenario", lambda: make_scenario(cfg.scenario))
+    check("device", lambda: check_device(cfg.device, "device"))
+    if int(cfg.seed) < 0:
+        raise ConfigError(f"seed={cfg.seed}: must be >= 0")
+    algo = OmegaConf.to_container(cfg.algo, resolve=True)
+    for group in ("hunters", "evader"):
+        if group not in algo:
+            raise ConfigError(f"algo.{group} is missing: give each group an algorithm (e.g. "
+                              f"algo=rcmac, or agent@algo.{group}=maddpg)")
+        g = {k: v for k, v in algo[group].items() if k != "checkpoint"}
+        check(f"algo.{group}", lambda g=g, group=group: parse_algo_config(g, group))
 
 
 def register_configs() -> None:

@@ -18,6 +18,28 @@ class CSVWriter:
         self.fields: list[str] = []
         self.rows: list[dict[str, Any]] = []
 
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def truncate(self, n_rows: int) -> None:
+        """Continue an existing file from its first ``n_rows`` rows (a resumed run: rows
+        written after its checkpoint are dropped, as they will be written again)."""
+        if not self.path.exists():
+            if n_rows:
+                raise FileNotFoundError(f"{self.path}: missing, but the checkpoint counts "
+                                        f"{n_rows} rows in it")
+            return
+        with self.path.open(newline="") as f:
+            reader = csv.DictReader(f)
+            self.fields = list(reader.fieldnames or [])
+            self.rows = [dict(r) for _, r in zip(range(n_rows), reader, strict=False)]
+        if len(self.rows) < n_rows:
+            raise ValueError(f"{self.path}: {len(self.rows)} rows, the checkpoint counts {n_rows}")
+        with self.path.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=self.fields)
+            w.writeheader()
+            w.writerows(self.rows)
+
     def write(self, row: dict[str, Any]) -> None:
         self.rows.append(row)
         new = [k for k in row if k not in self.fields]
@@ -40,20 +62,27 @@ class MetricsLogger:
     says so once.
     """
 
-    def __init__(self, run_dir: Path, cfg, config_dict: dict | None = None):
+    def __init__(self, run_dir: Path, cfg, config_dict: dict | None = None,
+                 resume: dict | None = None):
         self.run_dir = Path(run_dir)
         self.train = CSVWriter(self.run_dir / "metrics" / "train.csv")
         self.episodes = CSVWriter(self.run_dir / "metrics" / "episodes.csv")
+        if resume is not None:
+            self.train.truncate(resume["rows"]["train"])
+            self.episodes.truncate(resume["rows"]["episodes"])
         self.wandb_run = None
         self.run_id = None
         if cfg.backend == "wandb" and cfg.mode != "disabled":
             try:
                 import wandb
 
+                run_id = resume.get("run_id") if resume else None
                 self.wandb_run = wandb.init(
                     project=cfg.project, entity=cfg.entity, mode=cfg.mode, name=cfg.run_name,
                     tags=list(cfg.tags), dir=str(self.run_dir), config=config_dict,
-                    settings=wandb.Settings(init_timeout=30, silent=True),
+                    # a resumed run continues its own wandb run, never another one
+                    id=run_id, resume="allow" if run_id else None,
+                    settings=wandb.Settings(init_timeout=cfg.init_timeout_s, silent=True),
                 )
                 self.run_id = self.wandb_run.id
             except Exception as err:  # never let logging stop training
@@ -79,6 +108,10 @@ class MetricsLogger:
             warnings.warn(f"wandb logging failed ({type(err).__name__}: {err}); "
                           "continuing with CSV only", stacklevel=2)
             self.wandb_run = None
+
+    def rows(self) -> dict[str, int]:
+        """Rows written so far (a checkpoint keeps them, for :meth:`CSVWriter.truncate`)."""
+        return {"train": len(self.train), "episodes": len(self.episodes)}
 
     def finish(self) -> None:
         if self.wandb_run is not None:

@@ -73,6 +73,13 @@ class NextOtherAction:
         self.group = group
         self._held: TensorDict | None = None
 
+    def state(self) -> TensorDict | None:
+        """The step held back for the next call (part of a checkpoint)."""
+        return None if self._held is None else self._held.clone()
+
+    def load_state(self, held: TensorDict | None) -> None:
+        self._held = None if held is None else held.clone()
+
     def __call__(self, td: TensorDict) -> TensorDict:
         """``td``: ``[num_envs, T]`` transitions from :func:`group_transitions` (``flatten=False``);
         returns them flattened with the next actions, the last step held for the next call."""

@@ -3,6 +3,12 @@
 Data flows one way: config -> env + one algorithm per group -> collector ->
 one replay buffer per group -> each group's loss -> its optimisers. The run
 folder gets ``checkpoints/``, ``metrics/``, ``figures/`` and ``eval/``.
+
+A checkpoint (:meth:`Trainer.state`) holds everything the loop depends on, so that a
+run resumed from it (``rcmac-train resume=RUN_DIR``) continues exactly as if it had
+never stopped: networks with their target copies, optimiser states, alpha, the replay
+buffers, the games in progress and the collector's current step, the RNG states, the
+episode bookkeeping, the counters, and how many metric rows were written.
 """
 
 from __future__ import annotations
@@ -10,7 +16,7 @@ from __future__ import annotations
 import json
 import math
 import random
-import shutil
+import signal
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -22,18 +28,59 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
 from rcmac.envs.config import make_env, to_plain
-from rcmac.evaluation.metrics import EpisodeTracker, summarize
+from rcmac.evaluation.metrics import Episode, EpisodeTracker, summarize
 from rcmac.policies import JointPolicy
-from rcmac.training.algorithms import Algorithm, GroupSpec, build_algorithm
-from rcmac.training.checkpoint import load_checkpoint, save_checkpoint
+from rcmac.training.algorithms import Algorithm, GroupSpec, NonFiniteError, build_algorithm
+from rcmac.training.checkpoint import (
+    CheckpointError,
+    keep_newest,
+    link_or_copy,
+    load_checkpoint,
+    save_checkpoint,
+)
 from rcmac.training.logging import MetricsLogger
 from rcmac.training.replay import GROUP_ORDER, NextOtherAction, group_transitions, make_buffer
+
+
+class TrainingInterrupted(RuntimeError):
+    """SIGTERM or SIGINT arrived; a checkpoint was written first (``checkpoint``)."""
+
+    def __init__(self, signum: int, checkpoint: Path):
+        self.signum, self.checkpoint = signum, checkpoint
+        super().__init__(f"stopped by {signal.Signals(signum).name}; checkpoint {checkpoint}")
+
+
+class TrainingDiverged(FloatingPointError):
+    """A loss, gradient or parameter became NaN/inf; nothing was saved after the last good
+    checkpoint (``last_checkpoint``, or None)."""
+
+    def __init__(self, message: str, last_checkpoint: Path | None):
+        self.last_checkpoint = last_checkpoint
+        keep = (f"; the last good checkpoint is {last_checkpoint}" if last_checkpoint
+                else "; no checkpoint had been written yet")
+        super().__init__(message + keep)
 
 
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed % 2**32)
     torch.manual_seed(seed)
+
+
+def rng_state() -> dict[str, Any]:
+    state = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
+             "python": random.getstate()}
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
 
 
 def build_algorithms(algo_cfg: dict, env, device) -> dict[str, Algorithm]:
@@ -61,9 +108,14 @@ def build_algorithms(algo_cfg: dict, env, device) -> dict[str, Algorithm]:
 
 
 class Trainer:
-    """Runs one competitive training job from a composed :class:`~rcmac.training.config.Config`."""
+    """Runs one competitive training job from a composed :class:`~rcmac.training.config.Config`.
 
-    def __init__(self, cfg: DictConfig | dict, run_dir: str | Path | None = None):
+    ``resume``: a checkpoint's state (:func:`~rcmac.training.checkpoint.load_checkpoint`) to
+    continue from; the run folder is then the checkpoint's own.
+    """
+
+    def __init__(self, cfg: DictConfig | dict, run_dir: str | Path | None = None,
+                 resume: dict[str, Any] | None = None):
         self.cfg = cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
         c = self.cfg
         self.run_dir = Path(run_dir if run_dir is not None else c.run_dir).resolve()
@@ -84,24 +136,92 @@ class Trainer:
                              if self.algos[g].needs_next_other_action}
         self.tracker = EpisodeTracker(self.env.num_envs, self.device)
         self.counters = {"frames": 0, "batches": 0, "updates": 0, "episodes": 0}
-        self.logger = MetricsLogger(self.run_dir, c.logger, to_plain(c))
         self.elapsed = 0.0
+        self._losses: dict[str, list[torch.Tensor]] = {}
+        self._carrier = None  # the collector's current step, when resuming
+        self._collector = None
+        self.last_checkpoint: Path | None = None
+        self._resume = resume
+        log_resume = None
+        if resume is not None:
+            self._load(resume)
+            log_resume = {"rows": resume["log_rows"], "run_id": resume.get("wandb_run_id")}
+        self.logger = MetricsLogger(self.run_dir, c.logger, to_plain(c), resume=log_resume)
         OmegaConf.save(c, self.run_dir / "config.yaml", resolve=True)
 
     # -------------------------------------------------------------- checkpoints
     def state(self) -> dict[str, Any]:
+        """Everything needed to continue this run exactly (see the module docstring)."""
+        t = self.cfg.train
+        collector = self._collector
         return {
             "config": to_plain(self.cfg),
             "algorithms": {g: a.state_dict() for g, a in self.algos.items()},
-            "optimizers": {g: a.optimizer_state() for g, a in self.algos.items()
-                           if hasattr(a, "optimizer_state")},
+            "optimizers": {g: a.optimizer_state() for g, a in self.algos.items()},
             "counters": dict(self.counters),
             "elapsed_s": self.elapsed,
             "wandb_run_id": self.logger.run_id,
+            "log_rows": self.logger.rows(),
+            "rng": rng_state(),
+            "env": self.env.game_state(),
+            "carrier": (collector._carrier.clone() if getattr(collector, "_carrier", None)
+                        is not None else self._carrier),
+            "buffers": ({g: b.state_dict() for g, b in self.buffers.items()}
+                        if t.checkpoint_buffers else None),
+            "next_actions": {g: lag.state() for g, lag in self.next_actions.items()},
+            "tracker": {"sums": {g: s.clone() for g, s in self.tracker._sums.items()},
+                        "episodes": [asdict(e) for e in self.tracker.episodes]},
+            "pending_losses": {k: torch.stack(v) for k, v in self._losses.items()},
         }
 
+    def _load(self, state: dict[str, Any]) -> None:
+        path = state.get("path", "the checkpoint")
+        try:
+            for g, a in self.algos.items():
+                a.load_state_dict(state["algorithms"][g])
+                for k, opt in getattr(a, "optimizers", {}).items():
+                    opt.load_state_dict(state["optimizers"][g][k])
+            if state.get("buffers") is None:
+                raise CheckpointError(f"{path}: written with train.checkpoint_buffers=false, "
+                                      "it holds no replay contents to resume from")
+            for g, b in self.buffers.items():
+                b.load_state_dict(state["buffers"][g])
+            for g, lag in self.next_actions.items():
+                lag.load_state(state["next_actions"][g])
+            self.env.load_game_state(state["env"])
+        except (KeyError, RuntimeError, ValueError) as err:
+            if isinstance(err, CheckpointError):
+                raise
+            raise CheckpointError(f"{path}: does not fit this run's config (another "
+                                  f"scenario, algorithm or width?): {type(err).__name__}: "
+                                  f"{err}") from err
+        self.tracker._sums = {g: s.to(self.device) for g, s in state["tracker"]["sums"].items()}
+        self.tracker.episodes = [Episode(**e) for e in state["tracker"]["episodes"]]
+        self.counters = dict(state["counters"])
+        self.elapsed = float(state["elapsed_s"])
+        self._losses = {k: list(v) for k, v in state["pending_losses"].items()}
+        self._carrier = state["carrier"]
+        self._rng = state["rng"]
+
     def save(self, name: str) -> Path:
-        return save_checkpoint(self.state(), self.run_dir / "checkpoints" / f"{name}.pt")
+        self._check_parameters()  # never write a checkpoint with NaN/inf parameters
+        path = save_checkpoint(self.state(), self.run_dir / "checkpoints" / f"{name}.pt")
+        link_or_copy(path, path.with_name("latest.pt"))
+        self.last_checkpoint = path
+        return path
+
+    def _interval_checkpoint(self) -> None:
+        ckpt_dir = self.run_dir / "checkpoints"
+        self.save(f"ckpt_{self.counters['batches']:08d}")
+        keep_newest(ckpt_dir, "ckpt_*.pt", int(self.cfg.train.keep_checkpoints))
+
+    def _check_parameters(self) -> None:
+        for g, a in self.algos.items():
+            for name, p in a.named_parameters():
+                if not bool(torch.isfinite(p).all()):
+                    raise TrainingDiverged(
+                        f"group {g}: parameter {name} holds NaN/inf after update "
+                        f"{self.counters['updates']}", self.last_checkpoint)
 
     # --------------------------------------------------------------------- loop
     def _done(self) -> bool:
@@ -112,70 +232,114 @@ class Trainer:
             return True
         return t.max_minutes is not None and self.elapsed >= 60 * t.max_minutes
 
-    def train(self) -> dict[str, Any]:
+    def _make_collector(self):
         from torchrl.collectors import Collector
 
         c, env = self.cfg, self.env
-        frames_per_batch = env.num_envs * c.train.steps_per_batch
-        collector = Collector(env, self.policy, frames_per_batch=frames_per_batch,
-                              total_frames=-1, device=self.device,
+        collector = Collector(env, self.policy, frames_per_batch=env.num_envs
+                              * c.train.steps_per_batch, total_frames=-1, device=self.device,
                               auto_register_policy_transforms=False)
-        timed = c.train.max_minutes is not None  # the bar follows whichever budget is set
-        bar = tqdm(total=round(60 * c.train.max_minutes) if timed else c.train.episodes,
+        if self._resume is not None:
+            # the collector's construction reset the games: put back the ones in progress,
+            # the collector's current step and the RNG states, in that order
+            self.env.load_game_state(self._resume["env"])
+            if self._carrier is not None:
+                collector._carrier = self._carrier.to(collector._carrier.device)
+            set_rng_state(self._rng)
+        return collector
+
+    def train(self) -> dict[str, Any]:
+        c = self.cfg
+        t = c.train
+        timed = t.max_minutes is not None  # the bar follows whichever budget is set
+        bar = tqdm(total=round(60 * t.max_minutes) if timed else t.episodes,
                    unit="s" if timed else "episode", desc="training", dynamic_ncols=True,
-                   disable=not c.train.progress, initial=round(self.elapsed) if timed else 0)
+                   disable=not t.progress,
+                   initial=round(self.elapsed) if timed else min(self.counters["episodes"],
+                                                                   t.episodes))
+        self._collector = collector = self._make_collector()
         start = time.perf_counter() - self.elapsed
         last_ckpt = time.perf_counter()
-        recent: list = []
-        losses: dict[str, list[float]] = {}
+        stop: list[int] = []
+        handlers = _catch_signals(stop)
         try:
-            for batch in collector:
-                self.counters["frames"] += batch.numel()
-                self.counters["batches"] += 1
-                episodes = self.tracker.update(batch)
-                self.counters["episodes"] += len(episodes)
-                recent = (recent + episodes)[-200:]
-                if episodes:
-                    self.logger.log_episodes([
-                        {**asdict(e), "frames": self.counters["frames"]} for e in episodes])
-                for g in self.learning:
-                    self.buffers[g].extend(self._transitions(batch, g))
-                    for k, v in self.algos[g].after_collection(self.buffers[g]).items():
-                        losses.setdefault(f"{g}/{k}", []).append(torch.as_tensor(v))
-                if all(len(self.buffers[g]) >= c.train.warmup_frames for g in self.learning):
-                    for _ in range(c.train.updates_per_batch):
-                        for g in self.learning:
-                            out = self.algos[g].update(self.buffers[g].sample())
-                            for k, v in out.items():
-                                losses.setdefault(f"{g}/{k}", []).append(v)
-                        self.counters["updates"] += 1
-                self.elapsed = time.perf_counter() - start
-                if timed:
-                    bar.update(max(0, min(round(self.elapsed), bar.total) - bar.n))
-                else:
-                    bar.update(min(len(episodes), max(0, c.train.episodes - bar.n)))
-                if self.counters["batches"] % c.train.log_every_batches == 0 or self._done():
-                    row = self._log_row(recent, losses)
-                    losses = {}
-                    bar.set_postfix(episodes=self.counters["episodes"],
-                                    fps=f"{row['frames_per_s']:.0f}",
-                                    capture=f"{row['capture_rate']:.2f}",
-                                    escape=f"{row['escape_rate']:.2f}")
-                if time.perf_counter() - last_ckpt >= 60 * c.train.checkpoint_every_min:
-                    self.save("latest")
-                    last_ckpt = time.perf_counter()
-                if self._done():
-                    break
+            if self._done():  # e.g. resumed from a run that had already finished
+                self._finish_log(bar)
+            else:
+                for batch in collector:
+                    self._step(batch)
+                    self.elapsed = time.perf_counter() - start
+                    self._update_bar(bar, timed)
+                    if self.counters["batches"] % t.log_every_batches == 0 or self._done():
+                        self._finish_log(bar)
+                    if self._done():
+                        break
+                    every_b, every_min = t.checkpoint_every_batches, t.checkpoint_every_min
+                    if ((every_b and self.counters["batches"] % every_b == 0) or
+                            (every_min and time.perf_counter() - last_ckpt >= 60 * every_min)):
+                        self._interval_checkpoint()
+                        last_ckpt = time.perf_counter()
+                    if stop:  # SIGTERM / SIGINT: checkpoint at the batch boundary, then stop
+                        self._interval_checkpoint()
+                        raise TrainingInterrupted(stop[0], self.last_checkpoint)
+        except BaseException:
+            self.logger.finish()
+            raise
         finally:
+            _restore_signals(handlers)
+            if getattr(collector, "_carrier", None) is not None:
+                self._carrier = collector._carrier.clone()  # for the final checkpoint
             collector.shutdown()
+            self._collector = None
             bar.close()
         final = self.save("final")
-        shutil.copyfile(final, final.with_name("latest.pt"))
         self.logger.finish()
         summary = {**summarize(self.tracker.episodes), **self.counters,
                    "wall_time_s": self.elapsed, "checkpoint": str(final)}
         (self.run_dir / "metrics" / "train_summary.json").write_text(json.dumps(summary, indent=2))
         return summary
+
+    def _step(self, batch) -> None:
+        c = self.cfg
+        self.counters["frames"] += batch.numel()
+        self.counters["batches"] += 1
+        episodes = self.tracker.update(batch)
+        self.counters["episodes"] += len(episodes)
+        self._new_episodes = episodes
+        if episodes:
+            self.logger.log_episodes([
+                {**asdict(e), "frames": self.counters["frames"]} for e in episodes])
+        for g in self.learning:
+            self.buffers[g].extend(self._transitions(batch, g))
+            for k, v in self.algos[g].after_collection(self.buffers[g]).items():
+                self._losses.setdefault(f"{g}/{k}", []).append(torch.as_tensor(v))
+        if all(len(self.buffers[g]) >= c.train.warmup_frames for g in self.learning):
+            for _ in range(c.train.updates_per_batch):
+                for g in self.learning:
+                    try:
+                        out = self.algos[g].update(self.buffers[g].sample())
+                    except NonFiniteError as err:
+                        raise TrainingDiverged(
+                            f"group {g}, update {self.counters['updates'] + 1} "
+                            f"({self.algos[g].name}): {err}", self.last_checkpoint) from err
+                    for k, v in out.items():
+                        self._losses.setdefault(f"{g}/{k}", []).append(v)
+                self.counters["updates"] += 1
+
+    def _update_bar(self, bar, timed: bool) -> None:
+        if timed:
+            bar.update(max(0, min(round(self.elapsed), bar.total) - bar.n))
+        else:
+            n = len(getattr(self, "_new_episodes", []))
+            bar.update(min(n, max(0, bar.total - bar.n)))
+
+    def _finish_log(self, bar) -> None:
+        self._check_parameters()
+        row = self._log_row(self.tracker.episodes[-200:], self._losses)
+        self._losses = {}
+        bar.set_postfix(episodes=self.counters["episodes"], fps=f"{row['frames_per_s']:.0f}",
+                        capture=f"{row['capture_rate']:.2f}",
+                        escape=f"{row['escape_rate']:.2f}")
 
     def _transitions(self, batch, g: str):
         extra = self.algos[g].extra_keys
@@ -197,6 +361,43 @@ class Trainer:
         for g in GROUP_ORDER:
             row[f"{g}/episode_reward"] = s.get(f"{g}_mean_reward", math.nan)
             row[f"{g}/reward_per_step"] = s.get(f"{g}_reward_per_step", math.nan)
-        row.update({k: torch.stack(v).float().mean().item() for k, v in losses.items()})
+        row.update({k: torch.stack(list(v)).float().mean().item() for k, v in losses.items()})
         self.logger.log(row, step=self.counters["frames"])
         return row
+
+
+def _catch_signals(stop: list[int]) -> dict:
+    """SIGTERM/SIGINT append to ``stop`` instead of killing the run (main thread only)."""
+    def handler(signum, frame):
+        stop.append(signum)
+
+    saved = {}
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        try:
+            saved[sig] = signal.signal(sig, handler)
+        except ValueError:  # not the main thread (some launchers): keep the defaults
+            break
+    return saved
+
+
+def _restore_signals(saved: dict) -> None:
+    for sig, old in saved.items():
+        signal.signal(sig, old)
+
+
+def resume_state(path: str | Path, map_location="cpu") -> dict[str, Any]:
+    """The checkpoint to resume a run from: ``RUN_DIR`` (its ``checkpoints/latest.pt``) or a
+    ``.pt`` file. Errors name the file and what is wrong."""
+    p = Path(path)
+    if p.is_dir():
+        latest = p / "checkpoints" / "latest.pt"
+        if not latest.exists():
+            raise CheckpointError(f"{p}: no checkpoints/latest.pt in this folder; pass a run "
+                                  "folder of rcmac-train or a checkpoint file")
+        p = latest
+    state = load_checkpoint(p, map_location=map_location)
+    missing = [k for k in ("rng", "env", "buffers", "tracker", "log_rows") if k not in state]
+    if missing:
+        raise CheckpointError(f"{state['path']}: holds no {', '.join(missing)}; it can be "
+                              "evaluated or used as algo.<group>.checkpoint, not resumed")
+    return state
