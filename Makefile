@@ -35,6 +35,7 @@ bench: install
 	$(PY) bench/env_bench.py
 	$(PY) bench/update_bench.py
 	$(PY) bench/differential_game.py
+	$(PY) bench/memory_bench.py
 
 # The paper's comparison (docs/results.md): RCMAC, MADDPG and MASAC in A, B and C, 3 seeds
 # each, plus RCMAC's competitor_mode ablation in B; two runs at a time (joblib), each

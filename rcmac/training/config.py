@@ -150,15 +150,21 @@ def validate_config(cfg) -> None:
     from rcmac.envs.config import check_device, make_scenario
     from rcmac.training.algorithms import parse_algo_config
 
-    def check(key, fn):
+    def check(key, fn, strip=()):
         try:
             fn()
         except ConfigError:
             raise
         except (ValueError, TypeError) as err:
             msg = str(err).splitlines()[0]
+            for prefix in strip:  # "reward: holding_near=..." -> "env.reward.holding_near=..."
+                if msg.startswith(prefix):
+                    msg = f"{key}.{msg[len(prefix):]}"
             raise ConfigError(msg if msg.startswith(key) else f"{key}: {msg}") from err
 
+    check("env.game", lambda: OmegaConf.to_object(cfg.env.game),
+          strip=("invalid game parameters: ",))
+    check("env.reward", lambda: OmegaConf.to_object(cfg.env.reward), strip=("reward: ",))
     for key in ("env", "scenario", "train", "eval", "logger"):
         check(key, lambda k=key: OmegaConf.to_object(cfg[k]))
     check("scenario", lambda: make_scenario(cfg.scenario))
