@@ -1,10 +1,13 @@
-"""RCMAC update throughput per group, by scenario and network width.
+"""Update throughput per group, by algorithm, scenario and network width.
 
-Writes ``bench/results/update.json``: gradient updates per second (twin Q, actor,
-competitor model, prior and alpha together, minibatch 256, shared parameters) for
-each group of scenarios A, B and C at widths 64, 128 and 256.
+Writes ``bench/results/update.json``: gradient updates per second (one full update of
+the group's learner: for RCMAC twin Q, actor, competitor model, prior and alpha; for
+MASAC twin Q, actor and alpha; for MADDPG critic, actor and the approximate policies;
+minibatch 256, shared parameters) for each group of scenarios A, B and C at widths 64,
+128 and 256.
 
-Usage: ``python bench/update_bench.py [--scenarios A B C] [--widths 64 128 256]``.
+Usage: ``python bench/update_bench.py [--algos rcmac masac maddpg] [--scenarios A B C]
+[--widths 64 128 256]``.
 """
 
 from __future__ import annotations
@@ -19,22 +22,26 @@ import torch
 
 from rcmac.envs import AUVHuntEnv
 from rcmac.training.algorithms import GroupSpec, build_algorithm
-from rcmac.training.replay import group_transitions, make_buffer
+from rcmac.training.replay import NextOtherAction, group_transitions, make_buffer
 
 OUT = Path(__file__).resolve().parent / "results" / "update.json"
 
 
 def updates_per_second(scenario: str, group: str, width: int, seconds: float,
-                       batch_size: int, share: bool) -> float:
+                       batch_size: int, share: bool, algo_name: str = "rcmac") -> float:
     env = AUVHuntEnv(scenario, num_envs=64, seed=0)
     roll = env.rollout(8, break_when_any_done=False)
     spec = GroupSpec.from_env(env, group)
-    algo = build_algorithm({"name": "rcmac", "num_cells": [width, width],
+    algo = build_algorithm({"name": algo_name, "num_cells": [width, width],
                             "share_params": share}, spec, "cpu")
     roll[group, "predicted_other_action"] = torch.zeros(
         *roll[group, "action"].shape[:-1], spec.other_action_dim)
     buf = make_buffer(10_000, batch_size)
-    buf.extend(group_transitions(roll, group, algo.extra_keys))
+    if algo.needs_next_other_action:
+        lag = NextOtherAction(group)
+        buf.extend(lag(group_transitions(roll, group, algo.extra_keys, flatten=False)))
+    else:
+        buf.extend(group_transitions(roll, group, algo.extra_keys))
     for _ in range(3):
         algo.update(buf.sample())
     n, start = 0, time.perf_counter()
@@ -46,6 +53,7 @@ def updates_per_second(scenario: str, group: str, width: int, seconds: float,
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--algos", nargs="+", default=["rcmac", "masac", "maddpg"])
     p.add_argument("--scenarios", nargs="+", default=["A", "B", "C"])
     p.add_argument("--widths", type=int, nargs="+", default=[64, 128, 256])
     p.add_argument("--seconds", type=float, default=3.0)
@@ -54,15 +62,18 @@ def main() -> None:
     p.add_argument("--out", default=str(OUT))
     args = p.parse_args()
     rows = []
-    for sc in args.scenarios:
-        for width in args.widths:
-            for group in ("hunters", "evader"):
-                ups = updates_per_second(sc, group, width, args.seconds, args.batch_size,
-                                         not args.separate)
-                rows.append({"scenario": sc, "group": group, "width": width,
-                             "share_params": not args.separate, "updates_per_s": ups})
-                print(f"{sc} {group:7s} width {width:3d}: {ups:6.1f} updates/s", flush=True)
-    out = {"benchmark": "update", "algorithm": "rcmac", "batch_size": args.batch_size,
+    for algo in args.algos:
+        for sc in args.scenarios:
+            for width in args.widths:
+                for group in ("hunters", "evader"):
+                    ups = updates_per_second(sc, group, width, args.seconds, args.batch_size,
+                                             not args.separate, algo)
+                    rows.append({"algorithm": algo, "scenario": sc, "group": group,
+                                 "width": width, "share_params": not args.separate,
+                                 "updates_per_s": ups})
+                    print(f"{algo:6s} {sc} {group:7s} width {width:3d}: {ups:6.1f} updates/s",
+                          flush=True)
+    out = {"benchmark": "update", "algorithms": args.algos, "batch_size": args.batch_size,
            "threads": torch.get_num_threads(), "load_average_at_start": os.getloadavg(),
            "results": rows}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
