@@ -194,3 +194,20 @@ def test_gradient_clipping_per_network():
     assert actor <= 1.0001e-4 and critic > 1e-3
     with pytest.raises(ValueError, match=r"unknown network\(s\) \['critic'\].*'actor'"):
         build_algorithm({"name": "masac", "grad_clip_per_network": {"critic": 1.0}}, spec, "cpu")
+
+
+def test_resumed_run_continues_its_wandb_run(tmp_path, monkeypatch):
+    from rcmac.cli import run_training
+
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    cfg = compose_cfg(tmp_path, "logger=wandb", "logger.mode=offline")
+    run_training(cfg)
+    first = load_checkpoint(tmp_path / "checkpoints" / "final.pt")["wandb_run_id"]
+    assert first
+    again = compose_cfg(tmp_path / "elsewhere", "logger=wandb", "logger.mode=offline",
+                        f"resume={tmp_path}")
+    run_training(again)
+    state = load_checkpoint(tmp_path / "checkpoints" / "final.pt")
+    assert state["wandb_run_id"] == first
+    runs = sorted(p.name for p in (tmp_path / "wandb").glob("offline-run-*"))
+    assert len(runs) == 2 and all(r.endswith(first) for r in runs)
