@@ -116,11 +116,22 @@ def _label_order(labels) -> list[str]:
 
 # ------------------------------------------------------------------------- numbers
 RATE, COUNT, ANY = (0.0, 1.0), (0.0, math.inf), None  # each quantity's range
+
+
+def _late_training_capture(r: Run, last: int = 50) -> float | None:
+    """Capture rate of the run's last ``last`` training episodes (None without episodes)."""
+    d = r.episodes()
+    if not d:
+        return None
+    return float((d["outcome"][-last:] == int(Outcome.CAPTURED)).mean())
+
+
 METRICS = {  # name -> (how to read it from a run, format, range)
     "capture_rate": (lambda r: r.summary.get("capture_rate"), "{:.1%}", RATE),
     "escape_rate": (lambda r: r.summary.get("escape_rate"), "{:.1%}", RATE),
     "collision_rate": (lambda r: r.summary.get("collision_rate"), "{:.1%}", RATE),
     "timeout_rate": (lambda r: r.summary.get("timeout_rate"), "{:.1%}", RATE),
+    "late_training_capture": (_late_training_capture, "{:.1%}", RATE),
     "steps_to_capture": (lambda r: r.summary.get("mean_steps_to_capture"), "{:.0f}", COUNT),
     "first_capture_episode": (lambda r: r.summary.get("first_capture_episode_training"),
                               "{:.0f}", COUNT),
@@ -320,8 +331,8 @@ def write_report(root: str | Path, out: str | Path | None = None,
            "Every number is the mean over seeds with its 95% confidence interval (Student's t, "
            "scipy.stats) in brackets, cut to the quantity's range (rates to [0, 1]); test "
            "episodes are played against the learned opponent of the same run.", ""]
-    cols = ["capture_rate", "escape_rate", "steps_to_capture", "first_capture_episode",
-            "training_episodes", "frames", "updates"]
+    cols = ["capture_rate", "escape_rate", "steps_to_capture", "late_training_capture",
+            "first_capture_episode", "training_episodes", "frames", "updates"]
     md += ["## Test episodes against the learned opponent", "",
            "| scenario | algorithm | seeds | " + " | ".join(c.replace("_", " ") for c in cols)
            + " |", "|" + "---|" * (len(cols) + 3)]
@@ -332,8 +343,10 @@ def write_report(root: str | Path, out: str | Path | None = None,
                 continue
             vals = [row[c].format(METRICS[c][1]) for c in cols]
             md.append(f"| {s} | {lab} | {len(row['seeds'])} | " + " | ".join(vals) + " |")
-    md += ["", "Steps to capture: over the captured test episodes; first capture episode: the "
-           "training episode of the first capture, over the seeds that had one.", ""]
+    md += ["", "Steps to capture: over the captured test episodes; late training capture: the "
+           "capture rate of the last 50 training episodes (played while both groups were "
+           "still learning, unlike the test); first capture episode: the training episode "
+           "of the first capture, over the seeds that had one.", ""]
     if any(r.summary.get("vs_scripted") for r in runs):
         md += ["## Each learned team against the scripted opponents", "",
                "Capture rate (hunters want it high, the evader low).", "",
