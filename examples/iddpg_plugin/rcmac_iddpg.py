@@ -31,7 +31,12 @@ from torchrl.objectives.common import LossModule
 
 from rcmac.modules import AgentMLP
 from rcmac.modules.baselines import DeterministicActor, NoisyPolicy
-from rcmac.training.algorithms import Algorithm, GroupSpec, register_algorithm
+from rcmac.training.algorithms import (
+    Algorithm,
+    GroupSpec,
+    check_learner_config,
+    register_algorithm,
+)
 
 
 class LocalCritic(nn.Module):
@@ -114,10 +119,9 @@ class IDDPGConfig:
     frozen: bool = False
 
     def __post_init__(self):
-        if self.lr <= 0:
-            raise ValueError(f"lr={self.lr}: must be > 0")
-        if not 0 < self.tau <= 1:
-            raise ValueError(f"tau={self.tau}: must be in (0, 1]")
+        check_learner_config(self)  # lr, gamma, tau, num_cells, grad_clip
+        if self.exploration_sigma < 0:
+            raise ValueError(f"exploration_sigma={self.exploration_sigma}: must be >= 0")
 
 
 @register_algorithm

@@ -287,6 +287,21 @@ def adam(params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
         return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay)
 
 
+def check_learner_config(cfg) -> None:
+    """The range checks every gradient-based learner's config shares (``lr``, ``gamma``,
+    ``tau``, ``num_cells``, ``grad_clip``): call it from the config's ``__post_init__``."""
+    if cfg.lr <= 0:
+        raise ValueError(f"lr={cfg.lr}: must be > 0")
+    if not 0 < cfg.gamma <= 1:
+        raise ValueError(f"gamma={cfg.gamma}: must be in (0, 1]")
+    if not 0 < cfg.tau <= 1:
+        raise ValueError(f"tau={cfg.tau}: must be in (0, 1]")
+    if not cfg.num_cells or min(cfg.num_cells) < 1:
+        raise ValueError(f"num_cells={cfg.num_cells}: positive layer widths")
+    if cfg.grad_clip is not None and cfg.grad_clip <= 0:
+        raise ValueError(f"grad_clip={cfg.grad_clip}: must be > 0, or null for no clipping")
+
+
 def _check_target_entropy(value) -> None:
     if value == "auto":
         return
@@ -321,14 +336,7 @@ class RCMACConfig:
     frozen: bool = False
 
     def __post_init__(self):
-        if self.lr <= 0:
-            raise ValueError(f"lr={self.lr}: must be > 0")
-        if not 0 < self.gamma <= 1:
-            raise ValueError(f"gamma={self.gamma}: must be in (0, 1]")
-        if not 0 < self.tau <= 1:
-            raise ValueError(f"tau={self.tau}: must be in (0, 1]")
-        if not self.num_cells or min(self.num_cells) < 1:
-            raise ValueError(f"num_cells={self.num_cells}: positive layer widths")
+        check_learner_config(self)
         if self.prior_window is not None and self.prior_window < 1:
             raise ValueError(f"prior_window={self.prior_window}: >= 1, or null for the minibatch")
         for key, allowed in (("rho_action", ("fresh", "buffer")),

@@ -33,6 +33,7 @@ from rcmac.training.algorithms import (
     Algorithm,
     GroupSpec,
     _check_target_entropy,
+    check_learner_config,
     register_algorithm,
 )
 
@@ -50,14 +51,7 @@ class _CommonConfig:
     frozen: bool = False
 
     def __post_init__(self):
-        if self.lr <= 0:
-            raise ValueError(f"lr={self.lr}: must be > 0")
-        if not 0 < self.gamma <= 1:
-            raise ValueError(f"gamma={self.gamma}: must be in (0, 1]")
-        if not 0 < self.tau <= 1:
-            raise ValueError(f"tau={self.tau}: must be in (0, 1]")
-        if not self.num_cells or min(self.num_cells) < 1:
-            raise ValueError(f"num_cells={self.num_cells}: positive layer widths")
+        check_learner_config(self)
 
 
 def _critic_module(spec: GroupSpec, net: dict, device) -> TensorDictModule:
