@@ -38,7 +38,10 @@ def fake_batch(spec: GroupSpec, n: int = 16) -> TensorDict:
 
 @pytest.mark.parametrize("name", ["masac", "maddpg"])
 def test_baseline_trains_evaluates_and_checkpoints(name, tmp_path):
-    summary = run_training(compose_cfg(tmp_path, f"algo={name}"))
+    from rcmac.evaluation.evaluate import evaluate_checkpoint
+
+    summary = run_training(compose_cfg(tmp_path, f"algo={name}", "eval.scripted_opponents=true",
+                                       "eval.scripted_episodes=3"))
     assert summary["episodes"] == 6
     state = load_checkpoint(tmp_path / "checkpoints" / "final.pt")
     assert state["config"]["algo"]["hunters"]["name"] == name
@@ -49,6 +52,15 @@ def test_baseline_trains_evaluates_and_checkpoints(name, tmp_path):
         assert "hunters/competitor_opponent_mse" in header
     s = json.loads((tmp_path / "eval" / "summary.json").read_text())
     assert s["players"] == {"hunters": name, "evader": name}
+    # each learned team against every scripted opponent
+    assert set(s["vs_scripted"]) == {"hunters_vs_straight", "hunters_vs_potential",
+                                     "evader_vs_intercept", "evader_vs_pursuit"}
+    vs = json.loads((tmp_path / "eval_vs_scripted" / "evader_vs_pursuit" / "summary.json")
+                    .read_text())
+    assert vs["episodes"] == 3 and vs["players"] == {"hunters": "pursuit", "evader": name}
+    # a fresh instance loads the checkpoint (rcmac-eval)
+    again = evaluate_checkpoint(tmp_path, episodes=3, out_dir=tmp_path / "again")
+    assert again["players"] == {"hunters": name, "evader": name}
 
 
 def test_groups_can_run_different_algorithms(tmp_path):
