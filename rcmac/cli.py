@@ -62,15 +62,20 @@ def run_training(cfg: DictConfig) -> dict:
     """
     from rcmac.evaluation.curves import plot_training_curves
     from rcmac.evaluation.evaluate import evaluate_against_scripted, evaluate_algorithms
-    from rcmac.training.config import validate_config
+    from rcmac.training.config import ConfigError, validate_config
     from rcmac.training.trainer import Trainer, resume_state
 
     state = None
     if cfg.get("resume"):
-        state = resume_state(cfg.resume, map_location=cfg.device)
+        # read on the CPU (RNG states must stay there); the trainer moves the rest
+        state = resume_state(cfg.resume, map_location="cpu")
         cfg = resume_config(cfg, state, _task_overrides())
     validate_config(cfg)
-    trainer = Trainer(cfg, resume=state)
+    try:
+        trainer = Trainer(cfg, resume=state)
+    except ValueError as err:  # the config is valid alone but not for this game or file
+        raise ConfigError(str(err).splitlines()[0]) from err
+    state = None  # (the replay in it is in the trainer's buffers now)
     train_summary = trainer.train()
     run = trainer.run_dir
     if (run / "metrics" / "episodes.csv").exists():
@@ -87,7 +92,7 @@ def run_training(cfg: DictConfig) -> dict:
     if e.scripted_opponents:
         summary["vs_scripted"] = evaluate_against_scripted(
             cfg, trainer.algos, episodes=e.scripted_episodes, seed=e.seed, device=cfg.device,
-            out_dir=run / "eval_vs_scripted")
+            deterministic=e.deterministic, out_dir=run / "eval_vs_scripted")
     summary["first_capture_episode_training"] = train_summary.get("first_capture_episode")
     summary["training_wall_time_s"] = train_summary["wall_time_s"]
     summary["training_episodes"] = train_summary["episodes"]
@@ -148,8 +153,7 @@ def train(cfg: DictConfig) -> float:
     try:
         return float(run_training(cfg)["capture_rate"])
     except (ConfigError, CheckpointError) as err:
-        if not cfg.get("resume"):
-            _drop_empty_hydra_dir()
+        _drop_empty_hydra_dir()
         _fail(str(err), 2)
     except TrainingInterrupted as err:
         run = err.checkpoint.parent.parent

@@ -132,7 +132,8 @@ def evaluate_algorithms(cfg, algos: dict, *, episodes: int, deterministic: bool 
 
 
 def evaluate_against_scripted(cfg, algos: dict, *, episodes: int, out_dir: Path,
-                              seed: int = 12345, device: str = "cpu") -> dict:
+                              seed: int = 12345, device: str = "cpu",
+                              deterministic: bool = False) -> dict:
     """Each learned group against every scripted opponent (docs/baselines.md).
 
     Writes ``out_dir/<group>_vs_<policy>/summary.json``; returns ``{"<group>_vs_<policy>":
@@ -148,8 +149,8 @@ def evaluate_against_scripted(cfg, algos: dict, *, episodes: int, out_dir: Path,
         for name in sorted(table):
             tag = f"{group}_vs_{name}"
             s = evaluate_algorithms(cfg, algos, episodes=episodes, seed=seed, device=device,
-                                    trajectories=0, out_dir=Path(out_dir) / tag,
-                                    **{other: name})
+                                    deterministic=deterministic, trajectories=0,
+                                    out_dir=Path(out_dir) / tag, **{other: name})
             results[tag] = {k: s[k] for k in ("episodes", "capture_rate", "escape_rate",
                                               "collision_rate", "timeout_rate",
                                               "mean_steps_to_capture")}

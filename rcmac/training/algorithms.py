@@ -14,7 +14,6 @@ group (see ``docs/extending.md``).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -114,20 +113,24 @@ class Algorithm(nn.Module):
         Each loss term must reach only its own network's parameters (the loss modules detach
         the rest), so a single backward of the sum gives every network its own gradient.
         A non-finite loss or gradient raises :class:`NonFiniteError` naming it, before any
-        parameter moves.
+        parameter moves (one host sync per update for the check).
         """
         names = [k for k in out if k.startswith("loss_")]
         losses = torch.stack([out[k] for k in names])
-        if not bool(torch.isfinite(losses).all()):
-            bad = [f"{k}={float(out[k].detach())}" for k in names if not torch.isfinite(out[k])]
-            raise NonFiniteError(f"non-finite loss {', '.join(bad)}")
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
         losses.sum().backward()
         limits = self.grad_clip_limits()
-        norms = [torch.nn.utils.clip_grad_norm_(params, limits.get(k, math.inf))
-                 for k, params in self._param_groups.items()]
-        if not bool(torch.isfinite(torch.stack(norms)).all()):
+        norms = torch.stack([
+            torch.nn.utils.clip_grad_norm_(params, limits[k]) if k in limits
+            else torch.nn.utils.get_total_norm([p.grad for p in params if p.grad is not None])
+            for k, params in self._param_groups.items()])
+        # one host sync for the whole check, before any parameter moves
+        if not bool(torch.isfinite(torch.cat((losses.detach(), norms))).all()):
+            bad = [f"{k}={float(out[k].detach())}" for k in names
+                   if not torch.isfinite(out[k])]
+            if bad:
+                raise NonFiniteError(f"non-finite loss {', '.join(bad)}")
             bad = [f"{k} (norm {float(n)})" for k, n in zip(self._param_groups, norms,
                                                            strict=True) if not torch.isfinite(n)]
             raise NonFiniteError(f"non-finite gradient of the {', '.join(bad)} network(s), "
@@ -152,10 +155,6 @@ class Algorithm(nn.Module):
             raise ValueError(f"algo.{self.spec.group}.grad_clip_per_network: unknown network(s) "
                              f"{unknown}; this algorithm's networks are "
                              f"{sorted(self._param_groups)}")
-        for k, v in per.items():
-            if v is not None and v <= 0:
-                raise ValueError(f"algo.{self.spec.group}.grad_clip_per_network.{k}={v}: "
-                                 "must be > 0 (or null: no clipping)")
         limits = {k: per.get(k, default) for k in self._param_groups}
         self._clip_limits = {k: v for k, v in limits.items() if v}
         return self._clip_limits
@@ -176,7 +175,8 @@ def register_algorithm(cls: type[Algorithm]) -> type[Algorithm]:
     if not cls.name:
         raise ValueError(f"{cls.__name__} needs a non-empty `name`")
     old = ALGORITHMS.get(cls.name)
-    if old is not None and old.__qualname__ != cls.__qualname__:
+    if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,
+                                                                  cls.__qualname__):
         raise ValueError(f"algorithm name {cls.name!r} of {cls.__module__}.{cls.__qualname__} "
                          f"is taken by {old.__module__}.{old.__qualname__}; choose another")
     ALGORITHMS[cls.name] = cls
@@ -300,6 +300,9 @@ def check_learner_config(cfg) -> None:
         raise ValueError(f"num_cells={cfg.num_cells}: positive layer widths")
     if cfg.grad_clip is not None and cfg.grad_clip <= 0:
         raise ValueError(f"grad_clip={cfg.grad_clip}: must be > 0, or null for no clipping")
+    for k, v in (getattr(cfg, "grad_clip_per_network", None) or {}).items():
+        if v <= 0:
+            raise ValueError(f"grad_clip_per_network.{k}={v}: must be > 0")
 
 
 def _check_target_entropy(value) -> None:

@@ -76,9 +76,10 @@ class EvalConfig:
     scripted_episodes: int = 200
 
     def __post_init__(self):
-        if self.episodes < 1 or self.scripted_episodes < 1:
-            raise ValueError(f"eval.episodes={self.episodes}, eval.scripted_episodes="
-                             f"{self.scripted_episodes}: both must be >= 1")
+        for name in ("episodes", "scripted_episodes", "trajectories"):
+            if getattr(self, name) < (0 if name == "trajectories" else 1):
+                raise ValueError(f"eval.{name}={getattr(self, name)}: must be >= "
+                                 f"{0 if name == 'trajectories' else 1}")
 
 
 @dataclass

@@ -66,7 +66,8 @@ class NextOtherAction:
     the previous batch's held step with the ``T - 1`` others: the replay gets every
     transition, one batch late for the last step. At the end of a game (``("next", "done")``)
     there is no next action in the same game; the last one is repeated (for a capture,
-    escape or collision it is never used: those are terminal).
+    escape or collision it is never used: those are terminal; at a timeout, which is not
+    terminal, the target bootstraps with this one-step-stale stand-in).
     """
 
     def __init__(self, group: str):

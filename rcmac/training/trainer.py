@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDictBase
 from tqdm.auto import tqdm
 
 from rcmac.envs.config import make_env, to_plain
@@ -83,6 +84,23 @@ def set_rng_state(state: dict[str, Any]) -> None:
         torch.cuda.set_rng_state_all(state["cuda"])
 
 
+def _to(obj, device):
+    """Tensors (and TensorDicts) in a loaded state moved to ``device``; containers kept."""
+    if isinstance(obj, (torch.Tensor, TensorDictBase)):
+        return obj.to(device)
+    if isinstance(obj, dict):
+        return {k: _to(v, device) for k, v in obj.items()}
+    return obj
+
+
+def _buffer_state_to(state: dict, device) -> dict:
+    """A replay buffer's state_dict with its storage's contents on ``device``."""
+    storage = state.get("_storage", {})
+    if device.type == "cpu" or "_storage" not in storage:
+        return state
+    return {**state, "_storage": {**storage, "_storage": _to(storage["_storage"], device)}}
+
+
 def build_algorithms(algo_cfg: dict, env, device) -> dict[str, Algorithm]:
     """One algorithm instance per group, from ``cfg.algo.<group>``."""
     algos = {}
@@ -125,7 +143,11 @@ class Trainer:
         seed_everything(int(c.seed))
         self.device = torch.device(c.device)
         self.env = make_env(c.env, c.scenario, seed=int(c.seed), device=str(self.device))
-        self.algos = build_algorithms(to_plain(c.algo), self.env, self.device)
+        algo_cfg = to_plain(c.algo)
+        if resume is not None:  # the checkpoint has the weights: no warm-start files needed
+            algo_cfg = {g: {k: v for k, v in a.items() if k != "checkpoint"}
+                        for g, a in algo_cfg.items()}
+        self.algos = build_algorithms(algo_cfg, self.env, self.device)
         self.learning = [g for g, a in self.algos.items() if a.learns]
         self.policy = JointPolicy({g: a.policy for g, a in self.algos.items()})
         self.buffers = {
@@ -141,7 +163,7 @@ class Trainer:
         self._carrier = None  # the collector's current step, when resuming
         self._collector = None
         self.last_checkpoint: Path | None = None
-        self._resume = resume
+        self._resume_env = None  # the games in progress, put back once the collector exists
         log_resume = None
         if resume is not None:
             self._load(resume)
@@ -185,23 +207,25 @@ class Trainer:
                 raise CheckpointError(f"{path}: written with train.checkpoint_buffers=false, "
                                       "it holds no replay contents to resume from")
             for g, b in self.buffers.items():
-                b.load_state_dict(state["buffers"][g])
+                b.load_state_dict(_buffer_state_to(state["buffers"][g], self.device))
             for g, lag in self.next_actions.items():
-                lag.load_state(state["next_actions"][g])
-            self.env.load_game_state(state["env"])
+                lag.load_state(_to(state["next_actions"][g], self.device))
+            self.env.load_game_state(state["env"])  # (checks that the games fit this env)
         except (KeyError, RuntimeError, ValueError) as err:
             if isinstance(err, CheckpointError):
                 raise
             raise CheckpointError(f"{path}: does not fit this run's config (another "
                                   f"scenario, algorithm or width?): {type(err).__name__}: "
                                   f"{err}") from err
-        self.tracker._sums = {g: s.to(self.device) for g, s in state["tracker"]["sums"].items()}
+        self.tracker._sums = _to(state["tracker"]["sums"], self.device)
         self.tracker.episodes = [Episode(**e) for e in state["tracker"]["episodes"]]
         self.counters = dict(state["counters"])
         self.elapsed = float(state["elapsed_s"])
-        self._losses = {k: list(v) for k, v in state["pending_losses"].items()}
-        self._carrier = state["carrier"]
+        self._losses = {k: list(v) for k, v in _to(state["pending_losses"], self.device).items()}
+        self._carrier = _to(state["carrier"], self.device)
         self._rng = state["rng"]
+        self._resume_env = state["env"]
+        self.last_checkpoint = Path(state["path"]) if "path" in state else None
 
     def save(self, name: str) -> Path:
         self._check_parameters()  # never write a checkpoint with NaN/inf parameters
@@ -239,13 +263,14 @@ class Trainer:
         collector = Collector(env, self.policy, frames_per_batch=env.num_envs
                               * c.train.steps_per_batch, total_frames=-1, device=self.device,
                               auto_register_policy_transforms=False)
-        if self._resume is not None:
+        if self._resume_env is not None:
             # the collector's construction reset the games: put back the ones in progress,
             # the collector's current step and the RNG states, in that order
-            self.env.load_game_state(self._resume["env"])
+            self.env.load_game_state(self._resume_env)
             if self._carrier is not None:
                 collector._carrier = self._carrier.to(collector._carrier.device)
             set_rng_state(self._rng)
+            self._resume_env = self._rng = None
         return collector
 
     def train(self) -> dict[str, Any]:
@@ -263,9 +288,7 @@ class Trainer:
         stop: list[int] = []
         handlers = _catch_signals(stop)
         try:
-            if self._done():  # e.g. resumed from a run that had already finished
-                self._finish_log(bar)
-            else:
+            if not self._done():  # (a finished run resumed with the same budget: nothing to do)
                 for batch in collector:
                     self._step(batch)
                     self.elapsed = time.perf_counter() - start
@@ -275,12 +298,11 @@ class Trainer:
                     if self._done():
                         break
                     every_b, every_min = t.checkpoint_every_batches, t.checkpoint_every_min
-                    if ((every_b and self.counters["batches"] % every_b == 0) or
+                    if (stop or (every_b and self.counters["batches"] % every_b == 0) or
                             (every_min and time.perf_counter() - last_ckpt >= 60 * every_min)):
                         self._interval_checkpoint()
                         last_ckpt = time.perf_counter()
-                    if stop:  # SIGTERM / SIGINT: checkpoint at the batch boundary, then stop
-                        self._interval_checkpoint()
+                    if stop:  # SIGTERM / SIGINT: checkpointed at the batch boundary; stop
                         raise TrainingInterrupted(stop[0], self.last_checkpoint)
         except BaseException:
             self.logger.finish()
@@ -292,8 +314,10 @@ class Trainer:
             collector.shutdown()
             self._collector = None
             bar.close()
-        final = self.save("final")
-        self.logger.finish()
+        try:
+            final = self.save("final")
+        finally:
+            self.logger.finish()
         summary = {**summarize(self.tracker.episodes), **self.counters,
                    "wall_time_s": self.elapsed, "checkpoint": str(final)}
         (self.run_dir / "metrics" / "train_summary.json").write_text(json.dumps(summary, indent=2))
@@ -370,6 +394,9 @@ def _catch_signals(stop: list[int]) -> dict:
     """SIGTERM/SIGINT append to ``stop`` instead of killing the run (main thread only)."""
     def handler(signum, frame):
         stop.append(signum)
+        # a second signal is not held back: it stops the run at once
+        signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT
+                      else signal.SIG_DFL)
 
     saved = {}
     for sig in (signal.SIGTERM, signal.SIGINT):
