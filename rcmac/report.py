@@ -18,7 +18,6 @@ the runs by algorithm and scenario, and writes ``SWEEP_DIR/report/``:
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import sys
@@ -34,7 +33,7 @@ import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
 from rcmac.envs.rules import Outcome  # noqa: E402
-from rcmac.evaluation.curves import smooth  # noqa: E402
+from rcmac.evaluation.curves import read_episodes, smooth  # noqa: E402
 from rcmac.evaluation.stats import MeanCI, band, mean_ci  # noqa: E402
 
 ORDER = ["rcmac", "maddpg", "masac", "rcmac (adversarial)"]
@@ -54,29 +53,21 @@ class Run:
     cfg: dict
     summary: dict
     train: dict = field(default_factory=dict)
+    _csv: dict = field(default_factory=dict, repr=False)
+
+    def _read(self, name: str) -> dict[str, np.ndarray]:
+        if name not in self._csv:  # each file parsed once per report
+            f = self.path / "metrics" / name
+            self._csv[name] = read_episodes(f) if f.exists() else {}
+        return self._csv[name]
 
     def episodes(self) -> dict[str, np.ndarray]:
-        f = self.path / "metrics" / "episodes.csv"
-        return _read_csv(f) if f.exists() else {}
+        """``metrics/episodes.csv``: one entry per training episode."""
+        return self._read("episodes.csv")
 
     def log(self) -> dict[str, np.ndarray]:
-        f = self.path / "metrics" / "train.csv"
-        return _read_csv(f) if f.exists() else {}
-
-
-def _read_csv(path: Path) -> dict[str, np.ndarray]:
-    with path.open() as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        return {}
-
-    def num(v):
-        try:
-            return float(v)
-        except (TypeError, ValueError):
-            return math.nan
-
-    return {k: np.array([num(r.get(k)) for r in rows]) for k in rows[0]}
+        """``metrics/train.csv``: one entry per log row."""
+        return self._read("train.csv")
 
 
 def label_of(cfg: dict) -> str:

@@ -8,6 +8,7 @@ across the two teams).
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import matplotlib
@@ -22,11 +23,19 @@ COLOURS = {"hunters": "#1b9e77", "evader": "#e7298a"}
 
 
 def read_episodes(path: str | Path) -> dict[str, np.ndarray]:
+    """A metrics CSV as ``{column: array}``; empty or non-numeric cells are NaN."""
     with Path(path).open() as f:
         rows = list(csv.DictReader(f))
     if not rows:
         return {}
-    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+    def num(v):
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            return math.nan
+
+    return {k: np.array([num(r.get(k)) for r in rows]) for k in rows[0]}
 
 
 def smooth(x: np.ndarray, window: int) -> np.ndarray:
