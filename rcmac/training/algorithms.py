@@ -305,6 +305,13 @@ def check_learner_config(cfg) -> None:
             raise ValueError(f"grad_clip_per_network.{k}={v}: must be > 0")
 
 
+def network_kwargs(cfg) -> dict[str, Any]:
+    """The network shape a learner config gives (``share_params``, ``num_cells``,
+    ``activation``), as keyword arguments of the :mod:`rcmac.modules` networks."""
+    return dict(share_params=cfg.share_params, num_cells=tuple(cfg.num_cells),
+                activation=cfg.activation)
+
+
 def _check_target_entropy(value) -> None:
     if value == "auto":
         return
@@ -363,8 +370,7 @@ class RCMAC(Algorithm):
 
     def __init__(self, spec: GroupSpec, cfg: RCMACConfig, device):
         super().__init__(spec, cfg, device)
-        net = dict(share_params=cfg.share_params, num_cells=tuple(cfg.num_cells),
-                   activation=cfg.activation)
+        net = network_kwargs(cfg)
         o, a, oa, n = spec.observation_dim, spec.action_dim, spec.other_action_dim, spec.n_agents
         actor = ConditionalActor(o, a, oa, n, **net).to(device)
         competitor = CompetitorModel(o, oa, n, **net).to(device)

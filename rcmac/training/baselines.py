@@ -34,6 +34,7 @@ from rcmac.training.algorithms import (
     GroupSpec,
     _check_target_entropy,
     check_learner_config,
+    network_kwargs,
     register_algorithm,
 )
 
@@ -96,8 +97,7 @@ class MASAC(Algorithm):
     def __init__(self, spec: GroupSpec, cfg: MASACConfig, device):
         super().__init__(spec, cfg, device)
         g = spec.group
-        net = dict(share_params=cfg.share_params, num_cells=tuple(cfg.num_cells),
-                   activation=cfg.activation)
+        net = network_kwargs(cfg)
         actor_net = GaussianActor(spec.observation_dim, spec.action_dim, spec.n_agents,
                                   **net).to(device)
         actor = ProbabilisticActor(
@@ -158,8 +158,7 @@ class MADDPG(Algorithm):
     def __init__(self, spec: GroupSpec, cfg: MADDPGConfig, device):
         super().__init__(spec, cfg, device)
         g = spec.group
-        net = dict(share_params=cfg.share_params, num_cells=tuple(cfg.num_cells),
-                   activation=cfg.activation)
+        net = network_kwargs(cfg)
         mu = DeterministicActor(spec.observation_dim, spec.action_dim, spec.n_agents,
                                 **net).to(device)
         actor = TensorDictModule(mu, in_keys=[(g, "observation")], out_keys=[(g, "action")])
