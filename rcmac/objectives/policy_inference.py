@@ -26,6 +26,7 @@ from torchrl.objectives.common import LossModule
 
 from rcmac.modules.distributions import tanh_normal_log_prob, tanh_normal_sample
 from rcmac.modules.networks import CompetitorModel
+from rcmac.objectives.rcmac import competitor_diagnostics
 
 __all__ = ["PolicyInferenceLoss"]
 
@@ -87,20 +88,10 @@ class PolicyInferenceLoss(LossModule):
         log_lik = tanh_normal_log_prob(other, loc, log_std)  # clamped atanh of the data
         entropy = -tanh_normal_sample(loc, log_std).log_prob  # single-sample estimate of H
         loss = -(log_lik + self.entropy_coef * entropy).mean()
-        with torch.no_grad():
-            err = torch.tanh(loc) - other  # the approximate policy's mean vs the actual a_-i
-            out = {
-                "loss_approx_policy": loss,
-                "entropy_competitor": entropy.mean().detach(),
-                "competitor_error": err.mean(),
-                "competitor_mse": err.pow(2).mean(),
-            }
-            mask = self.opponent_mask
-            if mask is not None and bool(mask.any()):
-                opp = err[mask.expand_as(err)]
-                out["competitor_opponent_error"] = opp.mean()
-                out["competitor_opponent_mse"] = opp.pow(2).mean()
-                m = mask.expand_as(err)
-                out["competitor_opponent_mean"] = torch.tanh(loc)[m].mean()
-                out["opponent_action_mean"] = other[m].mean()
+        out = {
+            "loss_approx_policy": loss,
+            "entropy_competitor": entropy.mean().detach(),
+            # the approximate policy's mean vs the actual a_-i (Fig. 13)
+            **competitor_diagnostics(torch.tanh(loc.detach()), other, self.opponent_mask),
+        }
         return TensorDict(out, [])

@@ -47,6 +47,25 @@ def _per_agent(x: Tensor, like: Tensor) -> Tensor:
     return x.unsqueeze(-2) if x.ndim == like.ndim - 1 else x
 
 
+@torch.no_grad()
+def competitor_diagnostics(mean: Tensor, other: Tensor,
+                           opponent_mask: Tensor | None) -> dict[str, Tensor]:
+    """How well a model's mean ``a_-i`` (``mean``) matches the others' actual ``other``: the
+    paper's Fig. 13. ``competitor_error``/``competitor_mse`` over all of ``a_-i``; where
+    ``opponent_mask`` marks opponents, the same on their slice and the two means that
+    Fig. 13 draws side by side (``competitor_opponent_mean``, ``opponent_action_mean``)."""
+    err = mean - other
+    out = {"competitor_error": err.mean(), "competitor_mse": err.pow(2).mean()}
+    if opponent_mask is not None and bool(opponent_mask.any()):
+        m = opponent_mask.expand_as(err)
+        opp = err[m]
+        out["competitor_opponent_error"] = opp.mean()
+        out["competitor_opponent_mse"] = opp.pow(2).mean()
+        out["competitor_opponent_mean"] = mean[m].mean()
+        out["opponent_action_mean"] = other[m].mean()
+    return out
+
+
 def _flip_grad(x: Tensor, mask: Tensor) -> Tensor:
     """``x`` unchanged in value, with the gradient sign flipped where ``mask`` is True."""
     return torch.where(mask, 2 * x.detach() - x, x)
@@ -558,23 +577,13 @@ class RCMACLoss(LossModule):
         q = self._min_q(data["state"], a_i, a_hat, detach=True)
         loss = self._reduce(self.beta * log_ratio - q + alpha * log_pi)  # eq. 16
         with torch.no_grad():
-            mean_err = torch.tanh(rho.loc) - other  # rho's mean vs the actual a_-i (Fig. 13)
             meta = {
                 "entropy_competitor": -rho.log_prob.mean(),
                 "kl_competitor_prior": log_ratio.mean(),
-                "competitor_error": mean_err.mean(),
-                "competitor_mse": mean_err.pow(2).mean(),
+                # rho's mean vs the actual a_-i (Fig. 13)
+                **competitor_diagnostics(torch.tanh(rho.loc), other, self.opponent_mask),
                 "prior_mse": (torch.tanh(loc_p) - other).pow(2).mean(),
             }
-            mask = self.opponent_mask
-            if mask is not None and bool(mask.any()):
-                opp = mean_err[mask.expand_as(mean_err)]
-                meta["competitor_opponent_error"] = opp.mean()
-                meta["competitor_opponent_mse"] = opp.pow(2).mean()
-                # Fig. 13: the model's mean of the opponents' action beside their actual mean
-                m = mask.expand_as(mean_err)
-                meta["competitor_opponent_mean"] = torch.tanh(rho.loc)[m].mean()
-                meta["opponent_action_mean"] = other[m].mean()
             predicted = data.get("predicted_other_action")
             if predicted is not None:
                 meta["predicted_other_action_mse"] = (predicted - other).pow(2).mean()
