@@ -363,3 +363,35 @@ def test_constructor_errors():
     assert loss.opponent_mask.tolist() == [[False] * 3 + [True] * 3] * N
     with pytest.raises(NotImplementedError):
         loss.make_value_estimator()
+
+
+@pytest.mark.parametrize("share", [False, True])
+@pytest.mark.parametrize("mode", ["paper", "adversarial"])
+def test_fused_pass_gives_the_same_values_and_summed_gradients(share, mode):
+    # training's one-pass J_pi + J_rho: every reported value and every parameter's gradient
+    # of the summed losses as with the separate terms
+    loss, _ = make_loss(share, competitor_mode=mode, beta=0.7, alpha_init=0.3)
+    td = make_batch()
+    fix_noise(loss)
+    results = {}
+    for fused in (False, True):
+        loss.zero_grad(set_to_none=True)
+        out = loss(td, fused=fused)
+        sum(out[k] for k in out.keys() if k.startswith("loss_")).backward()
+        grads = {n: p.grad.clone() for n, p in loss.named_parameters() if p.grad is not None}
+        results[fused] = (out, grads)
+    (sep, g_sep), (fus, g_fus) = results[False], results[True]
+    assert set(sep.keys()) == set(fus.keys())
+    for key in sep.keys():
+        torch.testing.assert_close(fus[key], sep[key], rtol=1e-5, atol=1e-6, msg=key)
+    assert set(g_sep) == set(g_fus) and len(g_sep) > 0
+    for name in g_sep:
+        torch.testing.assert_close(g_fus[name], g_sep[name], rtol=1e-4, atol=1e-6, msg=name)
+
+
+def test_fused_pass_falls_back_for_buffer_actions():
+    loss, _ = make_loss(rho_action="buffer")
+    td = make_batch()
+    fix_noise(loss)
+    torch.testing.assert_close(loss(td, fused=True)["loss_competitor"],
+                               loss(td)["loss_competitor"])

@@ -555,7 +555,7 @@ class RCMACLoss(LossModule):
 
     def _competitor_loss(self, data, noise, rho: TanhNormalSample | None = None
                          ) -> tuple[Tensor, dict[str, Tensor]]:
-        obs, other = data["observation"], data["other_action"]
+        obs = data["observation"]
         alpha = self._alpha
         if rho is None:
             rho = self._rho(obs, noise["competitor"], detach=False)  # â_-i = g_phi(eps; o_i)
@@ -576,18 +576,7 @@ class RCMACLoss(LossModule):
             log_pi = tanh_normal_log_prob(a_i, loc_a, log_std_a)
         q = self._min_q(data["state"], a_i, a_hat, detach=True)
         loss = self._reduce(self.beta * log_ratio - q + alpha * log_pi)  # eq. 16
-        with torch.no_grad():
-            meta = {
-                "entropy_competitor": -rho.log_prob.mean(),
-                "kl_competitor_prior": log_ratio.mean(),
-                # rho's mean vs the actual a_-i (Fig. 13)
-                **competitor_diagnostics(torch.tanh(rho.loc), other, self.opponent_mask),
-                "prior_mse": (torch.tanh(loc_p) - other).pow(2).mean(),
-            }
-            predicted = data.get("predicted_other_action")
-            if predicted is not None:
-                meta["predicted_other_action_mse"] = (predicted - other).pow(2).mean()
-        return loss, meta
+        return loss, self._competitor_meta(rho, log_ratio, loc_p, data)
 
     def _prior_loss(self, data) -> Tensor:
         loc, log_std = self._run("prior_network", data["observation"])
@@ -619,14 +608,69 @@ class RCMACLoss(LossModule):
         return self._prior_loss({"observation": tensordict.get(k.observation),
                                  "other_action": tensordict.get(k.other_action)})
 
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+    def _fused_actor_competitor_loss(self, data, noise, rho: TanhNormalSample):
+        """``J_pi`` and ``J_rho`` from one pass of pi and Q (``rho_action="fresh"`` only).
+
+        With the same noise, ``J_rho = beta (log rho - log P) + J_pi`` in value: both
+        evaluate pi and Q at ``(o_i, â_-i)``. One pass with pi's parameters and ``â_-i``
+        both live gives, in ``J_pi``'s graph, the actor's gradient (the log-ratio does not
+        depend on theta) and rho's gradient through Q and pi (eq. 19). So ``loss_actor`` is
+        returned with that graph and ``loss_competitor`` as ``beta * log_ratio`` plus the
+        detached value of ``J_pi``: the *sum* of the terms has exactly the gradients of
+        :meth:`forward`'s (one pi and two Q passes fewer), but each term alone no longer
+        reaches only its own network.
+        """
+        obs = data["observation"]
+        loc_p, log_std_p = self._run("prior_network", obs, detach=True)
+        # log rho(â) - log P(â) on the pre-tanh sample: the tanh Jacobians cancel (eq. 16)
+        log_ratio = (normal_log_prob(rho.pre_tanh, rho.loc, rho.log_std)
+                     - normal_log_prob(rho.pre_tanh, loc_p, log_std_p))
+        a_hat = rho.action
+        if self.competitor_mode == "adversarial":
+            a_hat = _flip_grad(a_hat, self.opponent_mask)  # only rho's gradient is flipped
+        pi = self._pi(obs, a_hat, noise["actor"], detach=False)  # a_i = f_theta(eps'; o, â)
+        q = self._min_q(data["state"], pi.action, a_hat, detach=True)
+        soft = self._alpha * pi.log_prob - q
+        loss_actor = self._reduce(soft)  # eq. 15; its graph also carries eq. 16's rho path
+        loss_comp = self._reduce(self.beta * log_ratio) + loss_actor.detach()  # eq. 16
+        meta = self._competitor_meta(rho, log_ratio, loc_p, data)
+        return loss_actor, loss_comp, {"log_prob": pi.log_prob.detach()}, meta
+
+    @torch.no_grad()
+    def _competitor_meta(self, rho: TanhNormalSample, log_ratio: Tensor, loc_p: Tensor,
+                         data) -> dict[str, Tensor]:
+        other = data["other_action"]
+        meta = {
+            "entropy_competitor": -rho.log_prob.mean(),
+            "kl_competitor_prior": log_ratio.mean(),
+            # rho's mean vs the actual a_-i (Fig. 13)
+            **competitor_diagnostics(torch.tanh(rho.loc), other, self.opponent_mask),
+            "prior_mse": (torch.tanh(loc_p) - other).pow(2).mean(),
+        }
+        predicted = data.get("predicted_other_action")
+        if predicted is not None:
+            meta["predicted_other_action_mse"] = (predicted - other).pow(2).mean()
+        return meta
+
+    def forward(self, tensordict: TensorDictBase, *, fused: bool = False) -> TensorDictBase:
+        """All of RCMAC's losses on one batch.
+
+        ``fused=True`` (used by training; ``rho_action="fresh"`` only) computes ``J_pi`` and
+        ``J_rho`` in one pass (:meth:`_fused_actor_competitor_loss`): the same values, and
+        the same gradients for their *sum*; with the default ``fused=False`` every term
+        reaches only its own network (e.g. to step networks with separate backwards).
+        """
         data = self._read(tensordict)
         noise = self._noise_for(data)
         loss_q, meta_q = self._qvalue_loss(data, noise)
         # one draw â_-i = g_phi(eps; o_i) serves J_rho (with its graph) and J_pi (detached)
         rho = self._rho(data["observation"], noise["competitor"], detach=False)
-        loss_actor, meta_actor = self._actor_loss(data, noise, a_hat=rho.action)
-        loss_comp, meta_comp = self._competitor_loss(data, noise, rho=rho)
+        if fused and self.rho_action == "fresh":
+            loss_actor, loss_comp, meta_actor, meta_comp = self._fused_actor_competitor_loss(
+                data, noise, rho)
+        else:
+            loss_actor, meta_actor = self._actor_loss(data, noise, a_hat=rho.action)
+            loss_comp, meta_comp = self._competitor_loss(data, noise, rho=rho)
         out: dict[str, Tensor] = {
             "loss_qvalue": loss_q, "loss_actor": loss_actor, "loss_competitor": loss_comp,
         }

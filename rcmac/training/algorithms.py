@@ -410,7 +410,7 @@ class RCMAC(Algorithm):
         return buf.storage[newest]
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
-        out = dict(self.loss(batch).items())
+        out = dict(self.loss(batch, fused=True).items())  # one pi + Q pass for J_pi, J_rho
         if self.cfg.prior_window is not None and self._buffer is not None:
             out["loss_prior"] = self.loss.prior_loss(self._recent(batch.shape[0]))  # J_P
         return self.gradient_step(out)
