@@ -18,7 +18,8 @@ register_configs()
 #: what ``rcmac-train resume=RUN_DIR ...`` may change; everything else is the run's own
 RESUMABLE = ("train.episodes", "train.max_frames", "train.max_minutes", "train.progress",
              "train.checkpoint_every_min", "train.checkpoint_every_batches",
-             "train.keep_checkpoints", "train.log_every_batches", "eval.", "logger.mode",
+             "train.keep_checkpoints", "train.log_every_batches", "train.stop_capture_rate",
+             "train.capture_window", "eval.", "logger.mode",
              "logger.init_timeout_s", "resume")
 
 
@@ -96,6 +97,8 @@ def run_training(cfg: DictConfig) -> dict:
     summary["first_capture_episode_training"] = train_summary.get("first_capture_episode")
     summary["training_wall_time_s"] = train_summary["wall_time_s"]
     summary["training_episodes"] = train_summary["episodes"]
+    for key in ("frames_per_s", "updates_per_s", "other_share", "time_to_capture_rate_s"):
+        summary[f"training_{key}"] = train_summary.get(key)
     (run / "eval" / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"\nrun folder: {run}")
     print(f"  checkpoints: {run / 'checkpoints'}\n  metrics:     {run / 'metrics'}")
@@ -103,6 +106,14 @@ def run_training(cfg: DictConfig) -> dict:
     print(f"  capture rate over {summary['episodes']} test episodes: "
           f"{summary['capture_rate']:.1%} (escape {summary['escape_rate']:.1%}); "
           f"first capture in training: episode {summary['first_capture_episode_training']}")
+    print(f"  training: {train_summary['frames_per_s']:.0f} frames/s, "
+          f"{train_summary['updates_per_s']:.1f} update rounds/s; collection "
+          f"{train_summary['collect_s']:.0f} s, updates {train_summary['update_s']:.0f} s, "
+          f"other {train_summary['other_s']:.0f} s ({train_summary['other_share']:.1%})")
+    if cfg.train.stop_capture_rate is not None:
+        reached = train_summary["time_to_capture_rate_s"]
+        print(f"  capture rate {cfg.train.stop_capture_rate:.0%} in training: "
+              + (f"reached after {reached:.0f} s" if reached is not None else "not reached"))
     return summary
 
 

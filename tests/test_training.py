@@ -208,3 +208,33 @@ def test_scripted_default_policy_depends_on_the_group(tmp_path):
     assert type(trainer.algos["hunters"].policy).__name__ == "InterceptHunters"
     assert type(trainer.algos["evader"].policy).__name__ == "StraightToTargetEvader"
     assert trainer.learning == []
+
+
+def test_summary_splits_the_wall_time(trained_run):
+    run, _ = trained_run
+    s = json.loads((run / "metrics" / "train_summary.json").read_text())
+    assert s["collect_s"] > 0 and s["update_s"] > 0 and s["other_s"] >= 0
+    assert s["collect_s"] + s["update_s"] + s["other_s"] == pytest.approx(s["wall_time_s"],
+                                                                           rel=1e-6)
+    assert s["other_share"] == pytest.approx(s["other_s"] / s["wall_time_s"])
+    assert s["updates_per_s"] == pytest.approx(s["updates"] / s["wall_time_s"])
+    assert s["frames_per_s"] == pytest.approx(s["frames"] / s["wall_time_s"])
+    assert s["time_to_capture_rate_s"] is None  # (no stop_capture_rate asked for)
+
+
+def test_training_stops_at_the_capture_rate(tmp_path):
+    # intercept hunters catch an untrained evader in A: the run stops long before 500
+    # episodes, once the capture rate of the last (up to) 4 episodes reaches 3/4
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "scenario=a", "agent@algo.hunters=scripted",
+                      "train.episodes=500", "train.stop_capture_rate=0.75",
+                      "train.capture_window=4", "env.game.max_steps=400",
+                      drop=("scenario", "env.game.max_steps", "train.episodes", "algo.hunters"))
+    trainer = Trainer(cfg)
+    summary = trainer.train()
+    assert summary["episodes"] < 500
+    assert summary["time_to_capture_rate_s"] is not None
+    assert 0 < summary["time_to_capture_rate_s"] <= summary["wall_time_s"]
+    window = trainer.tracker.episodes[-4:]  # the window when it stopped (counted from 1 on)
+    assert sum(e.captured for e in window) / len(window) >= 0.75

@@ -13,3 +13,5 @@ checkpoint_buffers: true       # replay contents in checkpoints (exact resume)
 log_every_batches: 10
 progress: true
 num_threads: null
+stop_capture_rate: null     # stop when the last capture_window episodes' capture rate reaches this
+capture_window: 200

@@ -127,7 +127,10 @@ class AgentMLP(nn.Module):
         )
         self.activations = nn.ModuleList(make_activation(activation) for _ in self.num_cells)
 
-    def forward(self, x: Tensor) -> Tensor:
+    def forward(self, x: Tensor, weights: Sequence[tuple[Tensor, Tensor]] | None = None) -> Tensor:
+        """``weights``: optional ``(weight, bias)`` per layer, shaped as this module's own, to
+        run instead of them (a loss's detached or target copies, without reparametrising
+        the module)."""
         if x.ndim < 2 or x.shape[-2] != self.n_agents or x.shape[-1] != self.in_dim:
             raise ValueError(
                 f"AgentMLP expects input [..., n_agents={self.n_agents}, in_dim={self.in_dim}], "
@@ -145,7 +148,7 @@ class AgentMLP(nn.Module):
             h = x.reshape(-1, n, d).transpose(0, 1)  # [n, B, d]
             h = h.unsqueeze(0).expand(E, n, -1, d).reshape(E * n, -1, d)  # [E*n, B, d]
         for i, layer in enumerate(self.layers):
-            h = layer(h)
+            h = layer(h) if weights is None else torch.baddbmm(weights[i][1], h, weights[i][0])
             if i < len(self.activations):
                 h = self.activations[i](h)
         if self.share_params:

@@ -9,7 +9,8 @@
 
 Every network works on a whole group at once: inputs ``[*B, n_agents, dim]``; parameters
 shared (with a one-hot agent id) or separate per agent, see :class:`~rcmac.modules.AgentMLP`.
-The stochastic networks' ``forward`` returns ``(loc, log_std)`` of the pre-tanh Gaussian
+Every ``forward`` takes an optional ``weights`` (see :meth:`AgentMLP.forward`), how the loss
+runs detached and target copies. The stochastic networks' ``forward`` returns ``(loc, log_std)`` of the pre-tanh Gaussian
 (this is what a loss calls functionally); :meth:`TanhGaussianMLP.sample` and
 :meth:`TanhGaussianMLP.log_prob` build on it.
 """
@@ -79,9 +80,9 @@ class TanhGaussianMLP(nn.Module):
     def share_params(self) -> bool:
         return self.net.share_params
 
-    def forward(self, *inputs: Tensor) -> tuple[Tensor, Tensor]:
+    def forward(self, *inputs: Tensor, weights=None) -> tuple[Tensor, Tensor]:
         x = inputs[0] if len(inputs) == 1 else torch.cat(inputs, dim=-1)
-        loc, log_std = self.net(x).chunk(2, dim=-1)
+        loc, log_std = self.net(x, weights).chunk(2, dim=-1)
         return loc, log_std.clamp(self.log_std_min, self.log_std_max)
 
     def sample(
@@ -115,8 +116,9 @@ class ConditionalActor(TanhGaussianMLP):
         self.action_dim = int(action_dim)
         self.other_action_dim = int(other_action_dim)
 
-    def forward(self, observation: Tensor, other_action: Tensor) -> tuple[Tensor, Tensor]:
-        return super().forward(observation, other_action)
+    def forward(self, observation: Tensor, other_action: Tensor, *,
+                weights=None) -> tuple[Tensor, Tensor]:
+        return super().forward(observation, other_action, weights=weights)
 
 
 class CompetitorModel(TanhGaussianMLP):
@@ -134,8 +136,8 @@ class CompetitorModel(TanhGaussianMLP):
         self.observation_dim = int(observation_dim)
         self.other_action_dim = int(other_action_dim)
 
-    def forward(self, observation: Tensor) -> tuple[Tensor, Tensor]:
-        return super().forward(observation)
+    def forward(self, observation: Tensor, *, weights=None) -> tuple[Tensor, Tensor]:
+        return super().forward(observation, weights=weights)
 
 
 class CompetitorPrior(CompetitorModel):
@@ -186,7 +188,8 @@ class TwinQCritic(nn.Module):
     def share_params(self) -> bool:
         return self.net.share_params
 
-    def forward(self, state: Tensor, action: Tensor, other_action: Tensor) -> Tensor:
+    def forward(self, state: Tensor, action: Tensor, other_action: Tensor, *,
+                weights=None) -> Tensor:
         if state.ndim == action.ndim - 1:
             state = state.unsqueeze(-2).expand(*action.shape[:-1], state.shape[-1])
-        return self.net(torch.cat((state, action, other_action), dim=-1))
+        return self.net(torch.cat((state, action, other_action), dim=-1), weights)

@@ -453,8 +453,24 @@ class RCMACLoss(LossModule):
             cache[key] = out
         return out
 
+    def _weights(self, name: str, *, detach: bool, target: bool):
+        """The network's ``(weight, bias)`` per layer for :meth:`AgentMLP.forward`, or None
+        when its parameters are not exactly those (a subclass with more: functional_call)."""
+        cache = self.__dict__.setdefault("_cache_rcmac_weights", {})
+        key = (name, detach, target)
+        if key not in cache:
+            flat = self._params(name, detach=detach, target=target)
+            n = len(getattr(self, name).net.layers)
+            keys = [(f"net.layers.{i}.weight", f"net.layers.{i}.bias") for i in range(n)]
+            ok = set(flat) == {k for pair in keys for k in pair}
+            cache[key] = [(flat[w], flat[b]) for w, b in keys] if ok else None
+        return cache[key]
+
     def _run(self, name: str, *args: Tensor, detach: bool = False, target: bool = False):
         """Call a network with the loss's (optionally detached / target) parameters."""
+        weights = self._weights(name, detach=detach, target=target)
+        if weights is not None:  # no module reparametrisation: a third of the forward's time
+            return getattr(self, name)(*args, weights=weights)
         return torch.func.functional_call(
             getattr(self, name), self._params(name, detach=detach, target=target), args
         )

@@ -35,10 +35,17 @@ class TrainConfig:
     log_every_batches: int = 10
     progress: bool = True
     num_threads: int | None = None  # torch intra-op threads (None: torch's default)
+    # stop once the capture rate of the last capture_window training episodes reaches this
+    # (null: never); the time it took is train_summary.json's time_to_capture_rate_s
+    stop_capture_rate: float | None = None
+    capture_window: int = 200  # episodes in that rate (counted from capture_window // 4 on)
 
     def __post_init__(self):
+        if self.stop_capture_rate is not None and not 0 < self.stop_capture_rate <= 1:
+            raise ValueError(f"train.stop_capture_rate={self.stop_capture_rate}: must be in "
+                             "(0, 1], or null")
         for name in ("episodes", "steps_per_batch", "batch_size", "buffer_size",
-                     "log_every_batches", "keep_checkpoints"):
+                     "log_every_batches", "keep_checkpoints", "capture_window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"train.{name}={getattr(self, name)}: must be >= 1")
         for name in ("max_frames", "checkpoint_every_batches", "num_threads"):

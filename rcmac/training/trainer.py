@@ -159,6 +159,10 @@ class Trainer:
         self.tracker = EpisodeTracker(self.env.num_envs, self.device)
         self.counters = {"frames": 0, "batches": 0, "updates": 0, "episodes": 0}
         self.elapsed = 0.0
+        # wall time inside the collector, inside the updates, and the first time the rolling
+        # capture rate reached train.stop_capture_rate (rcmac-train prints them at the end)
+        self.timings = {"collect_s": 0.0, "update_s": 0.0}
+        self.capture_reached_s: float | None = None
         self._losses: dict[str, list[torch.Tensor]] = {}
         self._carrier = None  # the collector's current step, when resuming
         self._collector = None
@@ -182,6 +186,8 @@ class Trainer:
             "optimizers": {g: a.optimizer_state() for g, a in self.algos.items()},
             "counters": dict(self.counters),
             "elapsed_s": self.elapsed,
+            "timings": dict(self.timings),
+            "capture_reached_s": self.capture_reached_s,
             "wandb_run_id": self.logger.run_id,
             "log_rows": self.logger.rows(),
             "rng": rng_state(),
@@ -221,6 +227,8 @@ class Trainer:
         self.tracker.episodes = [Episode(**e) for e in state["tracker"]["episodes"]]
         self.counters = dict(state["counters"])
         self.elapsed = float(state["elapsed_s"])
+        self.timings = dict(state.get("timings", self.timings))
+        self.capture_reached_s = state.get("capture_reached_s")
         self._losses = {k: list(v) for k, v in _to(state["pending_losses"], self.device).items()}
         self._carrier = _to(state["carrier"], self.device)
         self._rng = state["rng"]
@@ -251,6 +259,8 @@ class Trainer:
     def _done(self) -> bool:
         t = self.cfg.train
         if self.counters["episodes"] >= t.episodes:
+            return True
+        if t.stop_capture_rate is not None and self.capture_reached_s is not None:
             return True
         if t.max_frames is not None and self.counters["frames"] >= t.max_frames:
             return True
@@ -289,9 +299,12 @@ class Trainer:
         handlers = _catch_signals(stop)
         try:
             if not self._done():  # (a finished run resumed with the same budget: nothing to do)
+                mark = time.perf_counter()
                 for batch in collector:
+                    self.timings["collect_s"] += time.perf_counter() - mark
                     self._step(batch)
                     self.elapsed = time.perf_counter() - start
+                    self._check_capture_rate()
                     self._update_bar(bar, timed)
                     if self.counters["batches"] % t.log_every_batches == 0 or self._done():
                         self._finish_log(bar)
@@ -304,6 +317,7 @@ class Trainer:
                         last_ckpt = time.perf_counter()
                     if stop:  # SIGTERM / SIGINT: checkpointed at the batch boundary; stop
                         raise TrainingInterrupted(stop[0], self.last_checkpoint)
+                    mark = time.perf_counter()
         except BaseException:
             self.logger.finish()
             raise
@@ -319,9 +333,35 @@ class Trainer:
         finally:
             self.logger.finish()
         summary = {**summarize(self.tracker.episodes), **self.counters,
-                   "wall_time_s": self.elapsed, "checkpoint": str(final)}
+                   "wall_time_s": self.elapsed, **self.throughput(),
+                   "time_to_capture_rate_s": self.capture_reached_s,
+                   "checkpoint": str(final)}
         (self.run_dir / "metrics" / "train_summary.json").write_text(json.dumps(summary, indent=2))
         return summary
+
+    def throughput(self) -> dict[str, float]:
+        """Frames/s and update rounds/s over the run's wall time, and how that time split:
+        inside the collector (game + acting), inside the updates (sampling included), and
+        the rest (replay writes, episode bookkeeping, logging, checkpoints)."""
+        wall = max(self.elapsed, 1e-9)
+        collect, update = self.timings["collect_s"], self.timings["update_s"]
+        return {"frames_per_s": self.counters["frames"] / wall,
+                "updates_per_s": self.counters["updates"] / wall,
+                "collect_s": collect, "update_s": update,
+                "other_s": max(wall - collect - update, 0.0),
+                "other_share": max(wall - collect - update, 0.0) / wall}
+
+    def _check_capture_rate(self) -> None:
+        t = self.cfg.train
+        if t.stop_capture_rate is None or self.capture_reached_s is not None:
+            return
+        if not getattr(self, "_new_episodes", None):
+            return
+        recent = self.tracker.episodes[-t.capture_window:]
+        if len(recent) < max(1, t.capture_window // 4):
+            return
+        if summarize(recent)["capture_rate"] >= t.stop_capture_rate:
+            self.capture_reached_s = self.elapsed
 
     def _step(self, batch) -> None:
         c = self.cfg
@@ -338,17 +378,23 @@ class Trainer:
             for k, v in self.algos[g].after_collection(self.buffers[g]).items():
                 self._losses.setdefault(f"{g}/{k}", []).append(torch.as_tensor(v))
         if all(len(self.buffers[g]) >= c.train.warmup_frames for g in self.learning):
-            for _ in range(c.train.updates_per_batch):
-                for g in self.learning:
-                    try:
-                        out = self.algos[g].update(self.buffers[g].sample())
-                    except NonFiniteError as err:
-                        raise TrainingDiverged(
-                            f"group {g}, update {self.counters['updates'] + 1} "
-                            f"({self.algos[g].name}): {err}", self.last_checkpoint) from err
-                    for k, v in out.items():
-                        self._losses.setdefault(f"{g}/{k}", []).append(v)
-                self.counters["updates"] += 1
+            mark = time.perf_counter()
+            self._updates(c.train.updates_per_batch)
+            self.timings["update_s"] += time.perf_counter() - mark
+
+    def _updates(self, rounds: int) -> None:
+        """``rounds`` update rounds: one gradient step of every learning group each."""
+        for _ in range(rounds):
+            for g in self.learning:
+                try:
+                    out = self.algos[g].update(self.buffers[g].sample())
+                except NonFiniteError as err:
+                    raise TrainingDiverged(
+                        f"group {g}, update {self.counters['updates'] + 1} "
+                        f"({self.algos[g].name}): {err}", self.last_checkpoint) from err
+                for k, v in out.items():
+                    self._losses.setdefault(f"{g}/{k}", []).append(v)
+            self.counters["updates"] += 1
 
     def _update_bar(self, bar, timed: bool) -> None:
         if timed:
