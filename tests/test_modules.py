@@ -253,3 +253,50 @@ def test_policy_deterministic_mode_uses_means():
     det = RCMACPolicy(actor, rho, group="hunters",
                       default_interaction_type=ExplorationType.DETERMINISTIC)
     torch.testing.assert_close(det(td.clone())["hunters", "action"], a1)
+
+
+def _concat_reference(mlp, x, shared=None):
+    """The MLP as one concatenated input per agent, layer by layer (no split first layer)."""
+    n = mlp.n_agents
+    if shared is not None:
+        x = torch.cat((shared.unsqueeze(-2).expand(*x.shape[:-1], shared.shape[-1]), x), -1)
+    if mlp.agent_id:
+        x = torch.cat((x, torch.eye(n).expand(*x.shape[:-2], n, n)), -1)
+    outs = []
+    for e in range(mlp._ens):
+        h = x
+        for i, layer in enumerate(mlp.layers):
+            member = e if mlp.share_params else None
+            if member is None:  # one network per agent: member e * n + agent
+                w = layer.weight[e * n:(e + 1) * n]  # [n, in, out]
+                b = layer.bias[e * n:(e + 1) * n]  # [n, 1, out]
+                h = torch.einsum("...ni,nio->...no", h, w) + b.squeeze(1)
+            else:
+                h = h @ layer.weight[member] + layer.bias[member, 0]
+            if i < len(mlp.activations):
+                h = torch.relu(h)
+        outs.append(h)
+    out = torch.stack(outs)
+    return out if mlp.ensemble_size is not None else out.squeeze(0)
+
+
+@pytest.mark.parametrize("share", [True, False])
+@pytest.mark.parametrize("with_shared", [True, False])
+@pytest.mark.parametrize("ensemble", [None, 2])
+def test_split_first_layer_is_the_concatenated_mlp(share, with_shared, ensemble):
+    # the shared input's product once per row, the agent id as weight rows: the same
+    # function (and gradients) as concatenating everything per agent
+    torch.manual_seed(0)
+    n, d_s, d_x = 3, 4, 5
+    mlp = AgentMLP(d_x + (d_s if with_shared else 0), 2, n, share_params=share,
+                   ensemble_size=ensemble, num_cells=(8, 6))
+    x = torch.randn(2, 7, n, d_x, requires_grad=True)
+    shared = torch.randn(2, 7, d_s, requires_grad=True) if with_shared else None
+    out = mlp(x, shared=shared)
+    ref = _concat_reference(mlp, x, shared)
+    torch.testing.assert_close(out, ref, rtol=1e-5, atol=1e-5)
+    leaves = [x, *mlp.parameters()] + ([shared] if with_shared else [])
+    g_out = torch.autograd.grad(out.square().sum(), leaves)
+    g_ref = torch.autograd.grad(ref.square().sum(), leaves)
+    for a, b in zip(g_out, g_ref, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)

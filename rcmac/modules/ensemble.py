@@ -127,32 +127,68 @@ class AgentMLP(nn.Module):
         )
         self.activations = nn.ModuleList(make_activation(activation) for _ in self.num_cells)
 
-    def forward(self, x: Tensor, weights: Sequence[tuple[Tensor, Tensor]] | None = None) -> Tensor:
-        """``weights``: optional ``(weight, bias)`` per layer, shaped as this module's own, to
+    def forward(self, x: Tensor, weights: Sequence[tuple[Tensor, Tensor]] | None = None,
+                shared: Tensor | None = None) -> Tensor:
+        """Run the MLP on ``x`` ``[*B, n_agents, d]``.
+
+        ``weights``: optional ``(weight, bias)`` per layer, shaped as this module's own, to
         run instead of them (a loss's detached or target copies, without reparametrising
-        the module)."""
-        if x.ndim < 2 or x.shape[-2] != self.n_agents or x.shape[-1] != self.in_dim:
+        the module). ``shared``: an input common to every agent of a row, ``[*B, d_s]``
+        (e.g. the global state), taken as the *first* ``d_s`` input features of every
+        agent (``d_s + d == in_dim``); with shared parameters its first-layer product is
+        computed once per row instead of once per agent.
+        """
+        d_s = 0 if shared is None else shared.shape[-1]
+        if x.ndim < 2 or x.shape[-2] != self.n_agents or x.shape[-1] + d_s != self.in_dim:
+            got = tuple(x.shape) if shared is None else f"{tuple(x.shape)} + shared {d_s}"
             raise ValueError(
                 f"AgentMLP expects input [..., n_agents={self.n_agents}, in_dim={self.in_dim}], "
-                f"got {tuple(x.shape)}"
+                f"got {got}"
             )
-        batch = x.shape[:-2]
-        n, E = self.n_agents, self._ens
+        layers = weights if weights is not None else [(m.weight, m.bias) for m in self.layers]
+        if self.share_params:
+            out = self._forward_shared(x, layers, shared)
+        else:
+            if shared is not None:
+                shared = shared.unsqueeze(-2).expand(*x.shape[:-1], d_s)
+                x = torch.cat((shared, x), dim=-1)
+            out = self._forward_separate(x, layers)
+        return out if self.ensemble_size is not None else out.squeeze(0)
+
+    def _hidden(self, h: Tensor, layers, first: int) -> Tensor:
+        for i in range(first, len(layers)):
+            if i > 0:
+                h = self.activations[i - 1](h)
+            h = torch.baddbmm(layers[i][1], h, layers[i][0])
+        return h
+
+    def _forward_shared(self, x: Tensor, layers, shared: Tensor | None) -> Tensor:
+        """One network over all ``B * n`` agent rows. The first layer's product is split by
+        input: the agent's own features on every agent row, the one-hot id as a row of the
+        weight added per agent (no concatenated identity), the shared input once per row."""
+        batch, n, E = x.shape[:-2], self.n_agents, self._ens
+        rows, d_x = batch.numel(), x.shape[-1]
+        w0, b0 = layers[0]
+        d_s = 0 if shared is None else shared.shape[-1]
+        h = torch.baddbmm(b0, x.reshape(1, rows * n, d_x).expand(E, -1, -1),
+                          w0[:, d_s:d_s + d_x])  # [E, B*n, h]
+        if shared is not None or self.agent_id:
+            h = h.view(E, rows, n, -1)
+            if self.agent_id:
+                h = h + w0[:, d_s + d_x:].unsqueeze(1)  # id rows of W: [E, 1, n, h]
+            if shared is not None:
+                hs = torch.bmm(shared.reshape(1, rows, d_s).expand(E, -1, -1), w0[:, :d_s])
+                h = h + hs.unsqueeze(2)  # [E, B, 1, h], once per row
+            h = h.reshape(E, rows * n, -1)
+        return self._hidden(h, layers, 1).reshape(E, *batch, n, self.out_dim)
+
+    def _forward_separate(self, x: Tensor, layers) -> Tensor:
+        batch, n, E = x.shape[:-2], self.n_agents, self._ens
         if self.agent_id:
             eye = torch.eye(n, dtype=x.dtype, device=x.device).expand(*batch, n, n)
             x = torch.cat((x, eye), dim=-1)
         d = x.shape[-1]
-        if self.share_params:
-            h = x.reshape(1, -1, d).expand(E, -1, d)  # [E, B*n, d]
-        else:
-            h = x.reshape(-1, n, d).transpose(0, 1)  # [n, B, d]
-            h = h.unsqueeze(0).expand(E, n, -1, d).reshape(E * n, -1, d)  # [E*n, B, d]
-        for i, layer in enumerate(self.layers):
-            h = layer(h) if weights is None else torch.baddbmm(weights[i][1], h, weights[i][0])
-            if i < len(self.activations):
-                h = self.activations[i](h)
-        if self.share_params:
-            out = h.reshape(E, *batch, n, self.out_dim)
-        else:
-            out = h.reshape(E, n, -1, self.out_dim).transpose(1, 2).reshape(E, *batch, n, self.out_dim)
-        return out if self.ensemble_size is not None else out.squeeze(0)
+        h = x.reshape(-1, n, d).transpose(0, 1)  # [n, B, d]
+        h = h.unsqueeze(0).expand(E, n, -1, d).reshape(E * n, -1, d)  # [E*n, B, d]
+        h = self._hidden(h, layers, 0)
+        return h.reshape(E, n, -1, self.out_dim).transpose(1, 2).reshape(E, *batch, n, self.out_dim)

@@ -190,6 +190,6 @@ class TwinQCritic(nn.Module):
 
     def forward(self, state: Tensor, action: Tensor, other_action: Tensor, *,
                 weights=None) -> Tensor:
-        if state.ndim == action.ndim - 1:
-            state = state.unsqueeze(-2).expand(*action.shape[:-1], state.shape[-1])
+        if state.ndim == action.ndim - 1:  # one state per row: its product once per row
+            return self.net(torch.cat((action, other_action), dim=-1), weights, shared=state)
         return self.net(torch.cat((state, action, other_action), dim=-1), weights)
