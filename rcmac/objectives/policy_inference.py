@@ -65,6 +65,8 @@ class PolicyInferenceLoss(LossModule):
         if group is not None:
             self.set_keys(observation=(group, "observation"), other_action=(group, "other_action"))
         mask = None if opponent_mask is None else torch.as_tensor(opponent_mask, dtype=torch.bool)
+        if mask is not None and not bool(mask.any()):
+            mask = None  # (no opponents: no opponent-slice diagnostics)
         self.register_buffer("opponent_mask", mask)
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:  # no value estimator

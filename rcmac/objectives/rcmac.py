@@ -52,17 +52,22 @@ def competitor_diagnostics(mean: Tensor, other: Tensor,
                            opponent_mask: Tensor | None) -> dict[str, Tensor]:
     """How well a model's mean ``a_-i`` (``mean``) matches the others' actual ``other``: the
     paper's Fig. 13. ``competitor_error``/``competitor_mse`` over all of ``a_-i``; where
-    ``opponent_mask`` marks opponents, the same on their slice and the two means that
-    Fig. 13 draws side by side (``competitor_opponent_mean``, ``opponent_action_mean``)."""
+    ``opponent_mask`` (``[n, other_dim]``, or None when there are no opponents) marks
+    opponents, the same on their slice and the two means that Fig. 13 draws side by side
+    (``competitor_opponent_mean``, ``opponent_action_mean``). No host synchronisation."""
     err = mean - other
     out = {"competitor_error": err.mean(), "competitor_mse": err.pow(2).mean()}
-    if opponent_mask is not None and bool(opponent_mask.any()):
-        m = opponent_mask.expand_as(err)
-        opp = err[m]
-        out["competitor_opponent_error"] = opp.mean()
-        out["competitor_opponent_mse"] = opp.pow(2).mean()
-        out["competitor_opponent_mean"] = mean[m].mean()
-        out["opponent_action_mean"] = other[m].mean()
+    if opponent_mask is not None:
+        w = opponent_mask.expand_as(err).to(err.dtype)
+        count = w.sum().clamp_min(1.0)
+
+        def masked_mean(x: Tensor) -> Tensor:
+            return (x * w).sum() / count
+
+        out["competitor_opponent_error"] = masked_mean(err)
+        out["competitor_opponent_mse"] = masked_mean(err.pow(2))
+        out["competitor_opponent_mean"] = masked_mean(mean)
+        out["opponent_action_mean"] = masked_mean(other)
     return out
 
 
@@ -346,6 +351,8 @@ class RCMACLoss(LossModule):
                 "competitor_mode='adversarial' needs an opponent_mask with at least one "
                 "opponent component (see rcmac.modules.opponent_mask)"
             )
+        if mask is not None and not bool(mask.any()):
+            mask = None  # (no opponents: no opponent-slice diagnostics)
         self.register_buffer("opponent_mask", None if mask is None else mask.to(device))
 
         if group is not None:
@@ -542,7 +549,8 @@ class RCMACLoss(LossModule):
         alpha = self._alpha
         terminated = data["terminated"].to(torch.bool)
         with torch.no_grad():
-            if bool(terminated.all()):  # nothing to bootstrap (e.g. one-step games)
+            # nothing to bootstrap (one-step games): skip the target's four network passes
+            if not torch.compiler.is_compiling() and bool(terminated.all()):
                 target = data["reward"].to(data["observation"].dtype)
             else:
                 target = self._soft_target(data, noise, alpha, terminated)
