@@ -32,9 +32,9 @@ def _offsets(group_sizes: Mapping[str, int], group: str) -> tuple[int, int, int]
 def other_agent_index(group_sizes: Mapping[str, int], group: str) -> Tensor:
     """``[n_group, N - 1]`` global indices of the others, for each agent of ``group``."""
     start, n, total = _offsets(group_sizes, group)
-    everyone = torch.arange(total)
-    rows = [torch.cat((everyone[: start + k], everyone[start + k + 1:])) for k in range(n)]
-    return torch.stack(rows) if rows else torch.empty(0, total - 1, dtype=torch.long)
+    agent = torch.arange(start, start + n).unsqueeze(-1)  # [n, 1] global index of agent i
+    slot = torch.arange(total - 1).unsqueeze(0)  # [1, N - 1]
+    return slot + (slot >= agent).long()  # every index but i's, in order (no loop over agents)
 
 
 def other_actions(

@@ -65,9 +65,8 @@ class PolicyInferenceLoss(LossModule):
         if group is not None:
             self.set_keys(observation=(group, "observation"), other_action=(group, "other_action"))
         mask = None if opponent_mask is None else torch.as_tensor(opponent_mask, dtype=torch.bool)
-        if mask is not None and not bool(mask.any()):
-            mask = None  # (no opponents: no opponent-slice diagnostics)
         self.register_buffer("opponent_mask", mask)
+        self._has_opponents = mask is not None and bool(mask.any())  # settled once
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:  # no value estimator
         pass
@@ -94,6 +93,7 @@ class PolicyInferenceLoss(LossModule):
             "loss_approx_policy": loss,
             "entropy_competitor": entropy.mean().detach(),
             # the approximate policy's mean vs the actual a_-i (Fig. 13)
-            **competitor_diagnostics(torch.tanh(loc.detach()), other, self.opponent_mask),
+            **competitor_diagnostics(torch.tanh(loc.detach()), other,
+                                     self.opponent_mask if self._has_opponents else None),
         }
         return TensorDict(out, [])

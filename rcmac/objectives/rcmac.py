@@ -351,9 +351,9 @@ class RCMACLoss(LossModule):
                 "competitor_mode='adversarial' needs an opponent_mask with at least one "
                 "opponent component (see rcmac.modules.opponent_mask)"
             )
-        if mask is not None and not bool(mask.any()):
-            mask = None  # (no opponents: no opponent-slice diagnostics)
         self.register_buffer("opponent_mask", None if mask is None else mask.to(device))
+        # settled here, not at each update: are there opponent components to diagnose?
+        self._has_opponents = mask is not None and bool(mask.any())
 
         if group is not None:
             self.set_keys(**{k: (group, k) for k in self._GROUP_KEYS})
@@ -668,7 +668,8 @@ class RCMACLoss(LossModule):
             "entropy_competitor": -rho.log_prob.mean(),
             "kl_competitor_prior": log_ratio.mean(),
             # rho's mean vs the actual a_-i (Fig. 13)
-            **competitor_diagnostics(torch.tanh(rho.loc), other, self.opponent_mask),
+            **competitor_diagnostics(torch.tanh(rho.loc), other,
+                                     self.opponent_mask if self._has_opponents else None),
             "prior_mse": (torch.tanh(loc_p) - other).pow(2).mean(),
         }
         predicted = data.get("predicted_other_action")

@@ -406,7 +406,8 @@ class RCMAC(Algorithm):
         buf = self._buffer
         n = min(len(buf), self.cfg.prior_window)
         capacity = len(buf.storage) if len(buf) < buf.storage.max_size else buf.storage.max_size
-        newest = (buf.write_count - 1 - torch.randint(n, (batch_size,))) % capacity
+        back = torch.randint(n, (batch_size,), device=self.device)
+        newest = (buf.write_count - 1 - back) % capacity
         return buf.storage[newest]
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
