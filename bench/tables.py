@@ -83,7 +83,7 @@ def ensemble_table() -> str:
 
 def compare_table(before: str, after: str, width: int = 256) -> str:
     b, a = json.loads(Path(before).read_text()), json.loads(Path(after).read_text())
-    lines = [f"| cell, group | algorithm | before: updates/s (share) | after | change |",
+    lines = ["| cell, group | algorithm | before: updates/s (share) | after | change |",
              "|---|---|---|---|---|"]
     for r in a["results"]:
         if r["width"] != width or not r["share_params"]:
