@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install train demo test test-slow lint bench reproduce report clean
+.PHONY: install train demo test test-slow lint bench bench-cuda reproduce report clean
 
 install: $(STAMP)
 
@@ -31,11 +31,19 @@ test-slow: install
 lint: install
 	$(VENV)/bin/ruff check .
 
+# Throughput benchmarks on an idle machine (about 30 min on 2 cores); JSON in bench/results/,
+# summarised in docs/performance.md (`python bench/tables.py` prints the tables).
 bench: install
 	$(PY) bench/env_bench.py
 	$(PY) bench/update_bench.py
+	$(PY) bench/ensemble_bench.py
+	$(PY) bench/train_bench.py
 	$(PY) bench/differential_game.py
 	$(PY) bench/memory_bench.py
+
+# The CUDA path (game + learning on the GPU) and its speed, on a machine with a GPU.
+bench-cuda: install
+	$(PY) bench/cuda_check.py
 
 # The paper's comparison (docs/results.md): RCMAC, MADDPG and MASAC in A, B and C, 3 seeds
 # each, plus RCMAC's competitor_mode ablation in B; two runs at a time (joblib), each

@@ -1,6 +1,7 @@
 """Markdown tables of the benchmark results (``bench/results/*.json``) for docs/performance.md.
 
-Usage: ``python bench/tables.py [update|train|ensemble|compare BEFORE.json AFTER.json]``.
+Usage: ``python bench/tables.py [update|train|ensemble|plot|compare BEFORE.json AFTER.json]``
+(``plot`` draws docs/images/performance/*.png).
 """
 
 from __future__ import annotations
@@ -100,10 +101,56 @@ def compare_table(before: str, after: str, width: int = 256) -> str:
     return "\n".join(lines)
 
 
+def plot(out_dir: Path = RESULTS.parent.parent / "docs" / "images" / "performance") -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    d = _load("update")
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    colors = {"rcmac": "C0", "masac": "C1", "maddpg": "C2"}
+    for g in d["growth_with_agents"]:
+        n = [int(k) for k in g["seconds_per_update"]]
+        t = [1e3 * v for v in g["seconds_per_update"].values()]
+        style = "-" if g["share_params"] else "--"
+        label = f"{g['algorithm']}, {'shared' if g['share_params'] else 'per agent'}"
+        ax[0].plot(n, t, style, marker="o", color=colors.get(g["algorithm"]), label=label)
+        ax[1].plot(n, [ti / ni for ti, ni in zip(t, n, strict=True)], style, marker="o",
+                   color=colors.get(g["algorithm"]))
+    ax[0].set(xscale="log", yscale="log", xlabel="hunters in the group",
+              ylabel="ms per update", title="one update of the hunters (width 256)")
+    ax[1].set(xscale="log", xlabel="hunters in the group", ylabel="ms per update per agent",
+              title="per agent")
+    ax[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "update_growth.png", dpi=110)
+    plt.close(fig)
+    t = _load("train")["results"]
+    fig, ax = plt.subplots(figsize=(9, 0.45 * len(t) + 1))
+    labels = [r["cell"] for r in t]
+    left = [0.0] * len(t)
+    for key, color, name in (("collect_s", "C0", "collection"), ("update_s", "C1", "updates"),
+                             ("other_s", "C3", "other")):
+        share = [r[key] / r["wall_time_s"] for r in t]
+        ax.barh(labels, share, left=left, color=color, label=name)
+        left = [a + b for a, b in zip(left, share, strict=True)]
+    ax.invert_yaxis()
+    ax.set(xlabel="share of the training loop's wall time", xlim=(0, 1))
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "wall_time_split.png", dpi=110)
+    plt.close(fig)
+    print(f"wrote {out_dir}/update_growth.png, wall_time_split.png")
+
+
 if __name__ == "__main__":
     what = sys.argv[1] if len(sys.argv) > 1 else "update"
     if what == "compare":
         print(compare_table(*sys.argv[2:4]))
+    elif what == "plot":
+        plot()
     elif what == "update":
         print(update_table() + "\n\n" + growth_table())
     else:

@@ -41,9 +41,12 @@ def run_cell(overrides: list[str], minutes: float, device: str) -> dict:
                 "train.checkpoint_every_min=null", "train.checkpoint_buffers=false"])
         trainer = Trainer(cfg)
         s = trainer.train()
-    keys = ("frames", "updates", "wall_time_s", "frames_per_s", "updates_per_s", "collect_s",
-            "update_s", "other_s", "other_share")
-    return {k: s[k] for k in keys}
+    out = {k: s[k] for k in ("frames", "updates", "wall_time_s")}
+    out["frames_per_s"] = s["frames"] / s["wall_time_s"]
+    out["updates_per_s"] = s["updates"] / s["wall_time_s"]
+    for k in ("collect_s", "update_s", "other_s", "other_share"):  # (older trainers: none)
+        out[k] = s.get(k)
+    return out
 
 
 def main() -> None:
@@ -54,6 +57,8 @@ def main() -> None:
     p.add_argument("--updates-per-batch", type=int, nargs="+", default=[4, 8, 16])
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--device", default="cpu")
+    p.add_argument("--only", nargs="+", default=None,
+                   help="run only the cells whose label contains one of these strings")
     p.add_argument("--out", default=str(OUT))
     args = p.parse_args()
     if args.threads:
@@ -66,16 +71,19 @@ def main() -> None:
     plan += [(f"rcmac a w128 b256 updates_per_batch={u}",
               [*base, "+preset=make_train", f"train.updates_per_batch={u}"], "rcmac", "a")
              for u in args.updates_per_batch]
+    if args.only:
+        plan = [c for c in plan if any(o in c[0] for o in args.only)]
     rows = []
     for label, overrides, algo, scenario in plan:
         r = run_cell(overrides, args.minutes, args.device)
         r.update(cell=label, algorithm=algo, scenario=scenario.upper(), overrides=overrides,
                  benchmarl_steps_per_s=BENCHMARL.get(algo) if "b128" in label else None)
         rows.append(r)
+        split = (f"; collect {r['collect_s']:5.1f} s, updates {r['update_s']:5.1f} s, other "
+                 f"{r['other_s']:4.1f} s ({r['other_share']:.1%})" if r["collect_s"] is not None
+                 else "")
         print(f"{label:40s} {r['frames_per_s']:7.0f} frames/s {r['updates_per_s']:6.1f} "
-              f"updates/s per group; collect {r['collect_s']:5.1f} s, updates "
-              f"{r['update_s']:5.1f} s, other {r['other_s']:4.1f} s ({r['other_share']:.1%})",
-              flush=True)
+              f"updates/s per group{split}", flush=True)
     out = {"benchmark": "train", "minutes_per_cell": args.minutes, "device": args.device,
            "threads": torch.get_num_threads(), "load_average_at_start": os.getloadavg(),
            "benchmarl_reference": BENCHMARL, "results": rows}

@@ -74,7 +74,7 @@ def measure(algo, buf, seconds: float) -> tuple[float, int]:
 
 def growth(rows: list[dict]) -> list[dict]:
     """Seconds per update against agents in the group (hunters, width 256): the exponent of
-    the power law through the smallest and the largest group (1: linear)."""
+    the least-squares power law ``t ~ n^k`` through every group size (1: linear)."""
     out = []
     keys = {(r["algorithm"], r["share_params"]) for r in rows
             if r["group"] == "hunters" and r["width"] == 256}
@@ -84,10 +84,14 @@ def growth(rows: list[dict]) -> list[dict]:
                      and r["algorithm"] == algo and r["share_params"] == share)
         if len(pts) < 2 or pts[0][0] == pts[-1][0]:
             continue
-        (n0, t0), (n1, t1) = pts[0], pts[-1]
+        x = [math.log(n) for n, _ in pts]
+        y = [math.log(t) for _, t in pts]
+        mx, my = sum(x) / len(x), sum(y) / len(y)
+        slope = (sum((a - mx) * (b - my) for a, b in zip(x, y, strict=True))
+                 / sum((a - mx) ** 2 for a in x))
         out.append({"algorithm": algo, "share_params": share,
                     "seconds_per_update": {str(n): t for n, t in pts},
-                    "exponent": math.log(t1 / t0) / math.log(n1 / n0),
+                    "exponent": slope,
                     "per_agent_ms": {str(n): 1e3 * t / n for n, t in pts}})
     return out
 

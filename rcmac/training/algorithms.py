@@ -14,6 +14,7 @@ group (see ``docs/extending.md``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -120,11 +121,7 @@ class Algorithm(nn.Module):
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
         losses.sum().backward()
-        limits = self.grad_clip_limits()
-        norms = torch.stack([
-            torch.nn.utils.clip_grad_norm_(params, limits[k]) if k in limits
-            else torch.nn.utils.get_total_norm([p.grad for p in params if p.grad is not None])
-            for k, params in self._param_groups.items()])
+        norms = self._clip_gradients()
         # one host sync for the whole check, before any parameter moves
         if not bool(torch.isfinite(torch.cat((losses.detach(), norms))).all()):
             bad = [f"{k}={float(out[k].detach())}" for k in names
@@ -137,10 +134,47 @@ class Algorithm(nn.Module):
                                  f"from {', '.join(names)}")
         for opt in self.optimizers.values():
             opt.step()
-        updater = getattr(self, "target_updater", None)
-        if updater is not None:
-            updater.step()
+        self.soft_update()
         return {k: v.detach() for k, v in out.items()}
+
+    def _clip_gradients(self) -> torch.Tensor:
+        """Every network's gradient norm (before clipping), ``[networks]``; gradients of the
+        networks with a limit scaled as ``clip_grad_norm_`` does, in a handful of fused
+        operations for all networks at once."""
+        limits = self.grad_clip_limits()
+        names = list(self._param_groups)
+        grads, owner = [], []
+        for i, k in enumerate(names):
+            for p in self._param_groups[k]:
+                if p.grad is not None:
+                    grads.append(p.grad)
+                    owner.append(i)
+        if not grads:
+            return torch.zeros(len(names), device=self.device)
+        owner_t = torch.tensor(owner, device=grads[0].device)
+        per_tensor = torch.stack(torch._foreach_norm(grads))
+        norms = torch.zeros(len(names), device=per_tensor.device, dtype=per_tensor.dtype)
+        norms = norms.index_add_(0, owner_t, per_tensor.square()).sqrt()
+        if limits:
+            limit = torch.tensor([limits.get(k, math.inf) for k in names], device=norms.device,
+                                 dtype=norms.dtype)
+            coef = (limit / (norms + 1e-6)).clamp(max=1.0)  # as clip_grad_norm_
+            torch._foreach_mul_(grads, list(coef[owner_t].unbind()))
+        return norms
+
+    def soft_update(self) -> None:
+        """Polyak-average the target networks (``target_updater``'s tau) in one fused
+        operation over every target tensor; falls back to the updater's own step."""
+        updater = getattr(self, "target_updater", None)
+        if updater is None:
+            return
+        pairs = self.__dict__.get("_soft_pairs")
+        if pairs is None:
+            pairs = self.__dict__["_soft_pairs"] = _target_pairs(getattr(self, "loss", None))
+        if not pairs[0]:
+            updater.step()
+            return
+        torch._foreach_lerp_(pairs[0], pairs[1], 1.0 - updater.eps)
 
     def grad_clip_limits(self) -> dict[str, float]:
         """Each network's gradient-norm limit: ``grad_clip`` for all, replaced per network by
@@ -161,6 +195,30 @@ class Algorithm(nn.Module):
 
     def optimizer_state(self) -> dict:
         return {k: o.state_dict() for k, o in getattr(self, "optimizers", {}).items()}
+
+
+def _target_pairs(loss) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+    """``(targets, sources)``: the leaves of each ``target_<net>_params`` of a torchrl loss
+    and of its ``<net>_params``, key by key, where the two are distinct tensors."""
+    targets: list[torch.Tensor] = []
+    sources: list[torch.Tensor] = []
+    if loss is None:
+        return targets, sources
+    modules = getattr(loss, "_modules", {})
+    for name, tgt in modules.items():  # (torchrl keeps real target copies as submodules)
+        if not (name.startswith("target_") and name.endswith("_params")):
+            continue
+        src = modules.get(name.removeprefix("target_"))
+        if not (isinstance(tgt, TensorDictBase) and isinstance(src, TensorDictBase)):
+            continue
+        t_flat, s_flat = tgt.flatten_keys("."), src.flatten_keys(".")
+        for key, t in t_flat.items():
+            s = s_flat.get(key, None)
+            if s is None or t.data_ptr() == s.data_ptr() or t.requires_grad:
+                continue
+            targets.append(t.data)
+            sources.append(s.data)
+    return targets, sources
 
 
 class NonFiniteError(FloatingPointError):
