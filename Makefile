@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install train demo test test-slow lint bench bench-cuda reproduce report clean
+.PHONY: install train demo test test-slow lint bench bench-capture bench-cuda reproduce report clean
 
 install: $(STAMP)
 
@@ -40,6 +40,16 @@ bench: install
 	$(PY) bench/train_bench.py
 	$(PY) bench/differential_game.py
 	$(PY) bench/memory_bench.py
+
+# Time to 80% capture in A per algorithm (docs/performance.md): 6 runs of at most 15 min,
+# two at a time on one thread each, about 45 min.
+CAPTURE_DIR ?= results/time_to_80
+bench-capture: install
+	$(VENV)/bin/rcmac-train --multirun +preset=reproduce hydra/launcher=joblib \
+	    hydra.launcher.n_jobs=2 scenario=a algo=rcmac,maddpg,masac seed=0,1 \
+	    train.max_minutes=15 train.stop_capture_rate=0.8 eval.episodes=200 \
+	    eval.scripted_opponents=false hydra.sweep.dir=$(CAPTURE_DIR)
+	$(PY) bench/time_to_capture.py $(CAPTURE_DIR)
 
 # The CUDA path (game + learning on the GPU) and its speed, on a machine with a GPU.
 bench-cuda: install
