@@ -199,3 +199,19 @@ def test_fused_clipping_and_target_update_match_torch(name):
     assert list(sa) == list(sb)
     for k in sa:
         torch.testing.assert_close(sa[k], sb[k], msg=k)
+
+
+def test_target_update_follows_a_loss_moved_after_the_first_update():
+    from rcmac.training.algorithms import GroupSpec, build_algorithm
+
+    spec = GroupSpec("hunters", 1, 5, 3, 7, {"hunters": 1, "evader": 1})
+    algo = build_algorithm({"name": "rcmac", "num_cells": [8]}, spec, "cpu")
+    algo.soft_update()  # caches the target tensors
+    algo.loss.to(torch.float64)  # replaces them
+    with torch.no_grad():
+        for p in algo.loss.qvalue_network_params.values(True, True):
+            p.add_(1.0)
+    before = [t.clone() for t in algo.loss.target_qvalue_network_params.values(True, True)]
+    algo.soft_update()
+    after = list(algo.loss.target_qvalue_network_params.values(True, True))
+    assert all(not torch.equal(a, b) for a, b in zip(after, before, strict=True))

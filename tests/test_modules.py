@@ -300,3 +300,10 @@ def test_split_first_layer_is_the_concatenated_mlp(share, with_shared, ensemble)
     g_ref = torch.autograd.grad(ref.square().sum(), leaves)
     for a, b in zip(g_out, g_ref, strict=True):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+
+
+def test_empty_batch_keeps_its_shape():
+    mlp = AgentMLP(3, 2, 3, share_params=True, num_cells=(5,))
+    assert mlp(torch.randn(0, 3, 3)).shape == (0, 3, 2)
+    critic = AgentMLP(3 + 4, 1, 3, share_params=True, ensemble_size=2, num_cells=(5,))
+    assert critic(torch.randn(0, 3, 3), shared=torch.randn(0, 4)).shape == (2, 0, 3, 1)

@@ -238,3 +238,26 @@ def test_training_stops_at_the_capture_rate(tmp_path):
     assert 0 < summary["time_to_capture_rate_s"] <= summary["wall_time_s"]
     window = trainer.tracker.episodes[-4:]  # the window when it stopped (counted from 1 on)
     assert sum(e.captured for e in window) / len(window) >= 0.75
+
+
+def test_resume_with_another_capture_threshold_goes_on(tmp_path):
+    # a run that stopped at 3/4 captures, resumed asking for a higher rate over a longer
+    # window, trains on (it does not stop at once on the old threshold's time)
+    from omegaconf import OmegaConf
+
+    from rcmac.training.trainer import Trainer, resume_state
+
+    over = ["scenario=a", "agent@algo.hunters=scripted", "train.episodes=500",
+            "train.stop_capture_rate=0.75", "train.capture_window=4",
+            "env.game.max_steps=400"]
+    drop = ("scenario", "env.game.max_steps", "train.episodes", "algo.hunters")
+    first = Trainer(compose_cfg(tmp_path, *over, drop=drop))
+    done = first.train()
+    assert done["time_to_capture_rate_s"] is not None
+    state = resume_state(tmp_path)
+    cfg = OmegaConf.create(state["config"])
+    cfg.train.stop_capture_rate, cfg.train.capture_window = 0.99, 40
+    again = Trainer(cfg, resume=state)
+    assert again.capture_reached_s is None
+    again.train()
+    assert again.counters["batches"] > done["batches"]

@@ -173,13 +173,14 @@ class AgentMLP(nn.Module):
         h = torch.baddbmm(b0, x.reshape(1, rows * n, d_x).expand(E, -1, -1),
                           w0[:, d_s:d_s + d_x])  # [E, B*n, h]
         if shared is not None or self.agent_id:
-            h = h.view(E, rows, n, -1)
+            h = h.view(E, rows, n, w0.shape[-1])
             if self.agent_id:
                 h = h + w0[:, d_s + d_x:].unsqueeze(1)  # id rows of W: [E, 1, n, h]
             if shared is not None:
+                shared = shared.expand(*batch, d_s)  # (a broadcastable batch)
                 hs = torch.bmm(shared.reshape(1, rows, d_s).expand(E, -1, -1), w0[:, :d_s])
                 h = h + hs.unsqueeze(2)  # [E, B, 1, h], once per row
-            h = h.reshape(E, rows * n, -1)
+            h = h.reshape(E, rows * n, w0.shape[-1])
         return self._hidden(h, layers, 1).reshape(E, *batch, n, self.out_dim)
 
     def _forward_separate(self, x: Tensor, layers) -> Tensor:

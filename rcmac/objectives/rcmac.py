@@ -58,11 +58,11 @@ def competitor_diagnostics(mean: Tensor, other: Tensor,
     err = mean - other
     out = {"competitor_error": err.mean(), "competitor_mse": err.pow(2).mean()}
     if opponent_mask is not None:
-        w = opponent_mask.expand_as(err).to(err.dtype)
-        count = w.sum().clamp_min(1.0)
+        m = opponent_mask.expand_as(err)
+        count = m.sum().clamp_min(1)
 
-        def masked_mean(x: Tensor) -> Tensor:
-            return (x * w).sum() / count
+        def masked_mean(x: Tensor) -> Tensor:  # (where, not x * m: inf elsewhere stays out)
+            return torch.where(m, x, torch.zeros_like(x)).sum() / count
 
         out["competitor_opponent_error"] = masked_mean(err)
         out["competitor_opponent_mse"] = masked_mean(err.pow(2))

@@ -137,6 +137,10 @@ class Algorithm(nn.Module):
         self.soft_update()
         return {k: v.detach() for k, v in out.items()}
 
+    def _apply(self, fn, *args, **kwargs):
+        self.__dict__.pop("_soft_pairs", None)  # .to()/.cuda() may replace the tensors
+        return super()._apply(fn, *args, **kwargs)
+
     def _clip_gradients(self) -> torch.Tensor:
         """Every network's gradient norm (before clipping), ``[networks]``; gradients of the
         networks with a limit scaled as ``clip_grad_norm_`` does, in a handful of fused
@@ -168,9 +172,12 @@ class Algorithm(nn.Module):
         updater = getattr(self, "target_updater", None)
         if updater is None:
             return
+        if not isinstance(updater, SoftUpdate):
+            updater.step()
+            return
         pairs = self.__dict__.get("_soft_pairs")
-        if pairs is None:
-            pairs = self.__dict__["_soft_pairs"] = _target_pairs(getattr(self, "loss", None))
+        if pairs is None or not _pairs_current(pairs, updater.loss_module):
+            pairs = self.__dict__["_soft_pairs"] = _target_pairs(updater.loss_module)
         if not pairs[0]:
             updater.step()
             return
@@ -197,13 +204,16 @@ class Algorithm(nn.Module):
         return {k: o.state_dict() for k, o in getattr(self, "optimizers", {}).items()}
 
 
-def _target_pairs(loss) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
-    """``(targets, sources)``: the leaves of each ``target_<net>_params`` of a torchrl loss
-    and of its ``<net>_params``, key by key, where the two are distinct tensors."""
+def _target_pairs(loss) -> tuple[list[torch.Tensor], list[torch.Tensor], tuple | None]:
+    """``(targets, sources, probe)``: the leaves of each ``target_<net>_params`` of a torchrl
+    loss and of its ``<net>_params``, key by key, where the two are distinct tensors;
+    ``probe`` names the first target leaf (to tell when the loss's tensors were replaced,
+    e.g. by ``loss.to(...)``)."""
     targets: list[torch.Tensor] = []
     sources: list[torch.Tensor] = []
+    probe = None
     if loss is None:
-        return targets, sources
+        return targets, sources, probe
     modules = getattr(loss, "_modules", {})
     for name, tgt in modules.items():  # (torchrl keeps real target copies as submodules)
         if not (name.startswith("target_") and name.endswith("_params")):
@@ -216,9 +226,26 @@ def _target_pairs(loss) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
             s = s_flat.get(key, None)
             if s is None or t.data_ptr() == s.data_ptr() or t.requires_grad:
                 continue
+            if probe is None:
+                probe = (name, key, t.data_ptr(), s.data_ptr())
             targets.append(t.data)
             sources.append(s.data)
-    return targets, sources
+    return targets, sources, probe
+
+
+def _pairs_current(pairs, loss) -> bool:
+    """Are the cached pairs still the loss's own tensors (one leaf checked)?"""
+    probe = pairs[2]
+    if probe is None:
+        return True
+    name, key, t_ptr, s_ptr = probe
+    tgt = loss._modules.get(name)
+    src = loss._modules.get(name.removeprefix("target_"))
+    if tgt is None or src is None:
+        return False
+    nested = tuple(key.split("."))
+    t, s = tgt.get(nested, None), src.get(nested, None)
+    return t is not None and s is not None and (t.data_ptr(), s.data_ptr()) == (t_ptr, s_ptr)
 
 
 class NonFiniteError(FloatingPointError):

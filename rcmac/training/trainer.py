@@ -187,7 +187,10 @@ class Trainer:
             "counters": dict(self.counters),
             "elapsed_s": self.elapsed,
             "timings": dict(self.timings),
-            "capture_reached_s": self.capture_reached_s,
+            "capture_reached": (None if self.capture_reached_s is None else
+                                {"s": self.capture_reached_s,
+                                 "rate": self.cfg.train.stop_capture_rate,
+                                 "window": self.cfg.train.capture_window}),
             "wandb_run_id": self.logger.run_id,
             "log_rows": self.logger.rows(),
             "rng": rng_state(),
@@ -228,7 +231,11 @@ class Trainer:
         self.counters = dict(state["counters"])
         self.elapsed = float(state["elapsed_s"])
         self.timings = dict(state.get("timings", self.timings))
-        self.capture_reached_s = state.get("capture_reached_s")
+        # the time the *same* threshold was reached (a resume may ask for another one)
+        reached = state.get("capture_reached")
+        t = self.cfg.train
+        self.capture_reached_s = (reached["s"] if reached and (reached["rate"], reached["window"])
+                                  == (t.stop_capture_rate, t.capture_window) else None)
         self._losses = {k: list(v) for k, v in _to(state["pending_losses"], self.device).items()}
         self._carrier = _to(state["carrier"], self.device)
         self._rng = state["rng"]
