@@ -530,14 +530,19 @@ class RCMACLoss(LossModule):
         return self._draw_noise(obs.shape[:-2], obs.device, obs.dtype)
 
     # ---------------------------------------------------------------- losses
+    def _log_ratio(self, observation: Tensor, rho: TanhNormalSample) -> tuple[Tensor, Tensor]:
+        """``(log rho(â) - log P(â), P's loc)`` at rho's draw ``â``, the prior's parameters
+        detached. Taken on the pre-tanh sample, where the tanh Jacobians cancel exactly."""
+        loc_p, log_std_p = self._run("prior_network", observation, detach=True)
+        log_ratio = (normal_log_prob(rho.pre_tanh, rho.loc, rho.log_std)
+                     - normal_log_prob(rho.pre_tanh, loc_p, log_std_p))
+        return log_ratio, loc_p
+
     def _soft_target(self, data, noise, alpha: Tensor, terminated: Tensor) -> Tensor:
         """``y = r + gamma (1 - terminated) Vbar(s')`` (eq. 11-12), without gradient."""
         next_obs, next_state = data["next_observation"], data["next_state"]
         rho = self._rho(next_obs, noise["next_competitor"], detach=True)  # â'_-i ~ rho(.|o')
-        loc_p, log_std_p = self._run("prior_network", next_obs, detach=True)
-        # log rho(â') - log P(â') on the pre-tanh sample: the tanh Jacobians cancel
-        log_ratio = (normal_log_prob(rho.pre_tanh, rho.loc, rho.log_std)
-                     - normal_log_prob(rho.pre_tanh, loc_p, log_std_p))
+        log_ratio, _ = self._log_ratio(next_obs, rho)
         pi = self._pi(next_obs, rho.action, noise["next_actor"], detach=True)  # a'_i ~ pi
         q_next = self._min_q(next_state, pi.action, rho.action, detach=True,
                              target=self.delay_qvalue)  # min_k Q_target_k, eq. 12
@@ -583,10 +588,7 @@ class RCMACLoss(LossModule):
         alpha = self._alpha
         if rho is None:
             rho = self._rho(obs, noise["competitor"], detach=False)  # â_-i = g_phi(eps; o_i)
-        loc_p, log_std_p = self._run("prior_network", obs, detach=True)
-        # log rho(â) - log P(â) on the pre-tanh sample: the tanh Jacobians cancel (eq. 16)
-        log_ratio = (normal_log_prob(rho.pre_tanh, rho.loc, rho.log_std)
-                     - normal_log_prob(rho.pre_tanh, loc_p, log_std_p))
+        log_ratio, loc_p = self._log_ratio(obs, rho)  # eq. 16
         a_hat = rho.action
         if self.competitor_mode == "adversarial":
             # opponents' slice descends the soft value instead of ascending it
@@ -645,10 +647,7 @@ class RCMACLoss(LossModule):
         reaches only its own network.
         """
         obs = data["observation"]
-        loc_p, log_std_p = self._run("prior_network", obs, detach=True)
-        # log rho(â) - log P(â) on the pre-tanh sample: the tanh Jacobians cancel (eq. 16)
-        log_ratio = (normal_log_prob(rho.pre_tanh, rho.loc, rho.log_std)
-                     - normal_log_prob(rho.pre_tanh, loc_p, log_std_p))
+        log_ratio, loc_p = self._log_ratio(obs, rho)  # eq. 16
         a_hat = rho.action
         if self.competitor_mode == "adversarial":
             a_hat = _flip_grad(a_hat, self.opponent_mask)  # only rho's gradient is flipped
