@@ -104,6 +104,7 @@ class Algorithm(nn.Module):
         }
         self.optimizers = {k: adam(p, lr, wd.get(k, 0.0)) for k, p in self._param_groups.items()}
         self.__dict__.pop("_clip_limits", None)
+        self.__dict__.pop("_clip_layout", None)
         self.grad_clip_limits()  # a wrong network name fails here, before training
 
     def gradient_step(self, out: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -137,10 +138,6 @@ class Algorithm(nn.Module):
         self.soft_update()
         return {k: v.detach() for k, v in out.items()}
 
-    def _apply(self, fn, *args, **kwargs):
-        self.__dict__.pop("_soft_pairs", None)  # .to()/.cuda() may replace the tensors
-        return super()._apply(fn, *args, **kwargs)
-
     def _clip_gradients(self) -> torch.Tensor:
         """Every network's gradient norm (before clipping), ``[networks]``; gradients of the
         networks with a limit scaled as ``clip_grad_norm_`` does, in a handful of fused
@@ -155,13 +152,19 @@ class Algorithm(nn.Module):
                     owner.append(i)
         if not grads:
             return torch.zeros(len(names), device=self.device)
-        owner_t = torch.tensor(owner, device=grads[0].device)
         per_tensor = torch.stack(torch._foreach_norm(grads))
+        # which network each gradient belongs to, and the limits: built once per layout
+        layout = (tuple(owner), per_tensor.device, per_tensor.dtype)
+        cached = self.__dict__.get("_clip_layout")
+        if cached is None or cached[0] != layout:
+            limit = torch.tensor([limits.get(k, math.inf) for k in names],
+                                 device=per_tensor.device, dtype=per_tensor.dtype)
+            cached = self.__dict__["_clip_layout"] = (
+                layout, torch.tensor(owner, device=per_tensor.device), limit)
+        _, owner_t, limit = cached
         norms = torch.zeros(len(names), device=per_tensor.device, dtype=per_tensor.dtype)
         norms = norms.index_add_(0, owner_t, per_tensor.square()).sqrt()
         if limits:
-            limit = torch.tensor([limits.get(k, math.inf) for k in names], device=norms.device,
-                                 dtype=norms.dtype)
             coef = (limit / (norms + 1e-6)).clamp(max=1.0)  # as clip_grad_norm_
             torch._foreach_mul_(grads, list(coef[owner_t].unbind()))
         return norms
