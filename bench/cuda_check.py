@@ -78,9 +78,9 @@ def updates_on_gpu(seconds: float, device: str, sizes) -> list[dict]:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from update_bench import measure
 
+    from rcmac.algorithms import GroupSpec, build_algorithm
     from rcmac.envs import AUVHuntEnv
     from rcmac.profiling import matmul_rate
-    from rcmac.training.algorithms import GroupSpec, build_algorithm
     from rcmac.training.replay import NextOtherAction, group_transitions, make_buffer
 
     rate = matmul_rate(4096 if device == "cuda" else 1024, device=device)
@@ -103,7 +103,6 @@ def updates_on_gpu(seconds: float, device: str, sizes) -> list[dict]:
                       if algo.needs_next_other_action
                       else group_transitions(roll, "hunters", algo.extra_keys))
                 buf.extend(tr)
-                algo.after_collection(buf)
                 ups, flops = measure(algo, buf, seconds)  # (a host sync every update)
                 rows.append({"cell": cell, "algorithm": algo_name, "width": width,
                              "batch_size": batch, "updates_per_s": ups,

@@ -23,14 +23,15 @@ import json
 import math
 import os
 import time
+from functools import partial
 from pathlib import Path
 
 import torch
 
+from rcmac.algorithms import GroupSpec, build_algorithm
 from rcmac.envs import AUVHuntEnv
 from rcmac.profiling import MatmulFlops, matmul_rate
-from rcmac.training.algorithms import GroupSpec, build_algorithm
-from rcmac.training.replay import NextOtherAction, group_transitions, make_buffer
+from rcmac.training.replay import NextOtherAction, group_transitions, make_buffer, sample_newest
 
 OUT = Path(__file__).resolve().parent / "results" / "update.json"
 CELLS = ["A", "B", "C", "random:16", "random:32"]
@@ -53,21 +54,22 @@ def make_learner(cell: str, group: str, width: int, batch_size: int, share: bool
                                                             flatten=False)))
     else:
         buf.extend(group_transitions(roll, group, algo.extra_keys))
-    algo.after_collection(buf)
     if compile_loss:
         algo.loss.forward = torch.compile(algo.loss.forward)
     return spec, algo, buf
 
 
 def measure(algo, buf, seconds: float) -> tuple[float, int]:
-    """(updates/s, matrix-product FLOPs of one update)."""
+    """(updates/s, matrix-product FLOPs of one update), the newest-window sampler handed in
+    as the trainer does (RCMAC's prior fit)."""
+    kw = {"newest": partial(sample_newest, buf)} if algo.needs_newest else {}
     for _ in range(3):
-        algo.update(buf.sample())
+        algo.update(buf.sample(), **kw)
     with MatmulFlops() as counter:
-        algo.update(buf.sample())
+        algo.update(buf.sample(), **kw)
     n, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds or n < 2:
-        algo.update(buf.sample())
+        algo.update(buf.sample(), **kw)
         n += 1
     return n / (time.perf_counter() - start), counter.flops
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
+from rcmac.checkpoint import CheckpointError, load_resumable, run_dir_of
 from rcmac.training.config import register_configs
 
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
@@ -41,8 +42,7 @@ def resume_config(cfg: DictConfig, state: dict, overrides: list[str]) -> DictCon
                 f"logging keys can change ({', '.join(a.rstrip('.') for a in RESUMABLE[:-1])})")
         OmegaConf.update(saved, key, OmegaConf.select(cfg, key), merge=True, force_add=True)
     saved.resume = str(state["path"])
-    ckpt = Path(state["path"]).resolve()
-    saved.run_dir = str(ckpt.parent.parent if ckpt.parent.name == "checkpoints" else ckpt.parent)
+    saved.run_dir = str(run_dir_of(state["path"]))
     return saved
 
 
@@ -64,12 +64,12 @@ def run_training(cfg: DictConfig) -> dict:
     from rcmac.evaluation.curves import plot_training_curves
     from rcmac.evaluation.evaluate import evaluate_against_scripted, evaluate_algorithms
     from rcmac.training.config import ConfigError, validate_config
-    from rcmac.training.trainer import Trainer, resume_state
+    from rcmac.training.trainer import Trainer
 
     state = None
     if cfg.get("resume"):
         # read on the CPU (RNG states must stay there); the trainer moves the rest
-        state = resume_state(cfg.resume, map_location="cpu")
+        state = load_resumable(cfg.resume, map_location="cpu")
         cfg = resume_config(cfg, state, _task_overrides())
     validate_config(cfg)
     try:
@@ -155,7 +155,6 @@ def train(cfg: DictConfig) -> float:
     SIGTERM/SIGINT write a checkpoint and exit with 128 + the signal; NaN/inf in training
     exits with status 1, keeping the last good checkpoint.
     """
-    from rcmac.training.checkpoint import CheckpointError
     from rcmac.training.config import ConfigError
     from rcmac.training.trainer import TrainingDiverged, TrainingInterrupted
 
@@ -180,7 +179,6 @@ def train(cfg: DictConfig) -> float:
 def evaluate(cfg: DictConfig) -> float:
     """``rcmac-eval checkpoint=PATH episodes=500 [evader=potential]``."""
     from rcmac.evaluation.evaluate import evaluate_checkpoint
-    from rcmac.training.checkpoint import CheckpointError
 
     try:
         summary = evaluate_checkpoint(

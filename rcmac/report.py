@@ -32,6 +32,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
+from rcmac.envs.groups import GROUPS  # noqa: E402
 from rcmac.envs.rules import Outcome  # noqa: E402
 from rcmac.evaluation.curves import read_episodes, smooth  # noqa: E402
 from rcmac.evaluation.stats import MeanCI, band, mean_ci  # noqa: E402
@@ -74,7 +75,7 @@ def label_of(cfg: dict) -> str:
     """``rcmac``, ``maddpg``, ...; ``hunters X vs evader Y`` when the groups differ; RCMAC's
     non-default ``competitor_mode`` in brackets."""
     names = []
-    for g in ("hunters", "evader"):
+    for g in GROUPS:
         a = cfg.get("algo", {}).get(g, {})
         name = a.get("name", "?")
         if name == "rcmac" and a.get("competitor_mode", "paper") != "paper":

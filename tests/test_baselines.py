@@ -7,9 +7,9 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from rcmac.algorithms import GroupSpec, build_algorithm
+from rcmac.checkpoint import load_checkpoint
 from rcmac.cli import run_training
-from rcmac.training.algorithms import GroupSpec, build_algorithm
-from rcmac.training.checkpoint import load_checkpoint
 from rcmac.training.replay import NextOtherAction, group_transitions
 from tests.test_training import compose_cfg
 
@@ -158,60 +158,3 @@ def test_next_other_action_is_the_following_step_across_batches():
         assert torch.equal(nxt[ended], now[ended])  # a game's last step repeats its action
     assert bool(second["next", "done"].any())  # the held step of batch 1 crossed over
     assert set(second["hunters", "other_action"][:, 0, 0].tolist()) >= {2.0, 12.0}
-
-
-@pytest.mark.parametrize("name", ["rcmac", "masac", "maddpg"])
-def test_fused_clipping_and_target_update_match_torch(name):
-    # the update's fused gradient clipping and Polyak step against clip_grad_norm_ per
-    # network and torchrl's SoftUpdate.step, on the same gradients and parameters
-    from rcmac.training.algorithms import GroupSpec, build_algorithm
-
-    spec = GroupSpec("hunters", 2, 5, 3, 7, {"hunters": 2, "evader": 1})
-
-    def build():
-        torch.manual_seed(0)
-        algo = build_algorithm({"name": name, "num_cells": [8, 8], "grad_clip": 0.05,
-                                "grad_clip_per_network": {"qvalue": 1e6}}, spec, "cpu")
-        g = torch.Generator().manual_seed(1)
-        for params in algo._param_groups.values():
-            for p in params:
-                p.grad = torch.randn(p.shape, generator=g)
-        return algo
-
-    algo, twin = build(), build()
-    norms = algo._clip_gradients()
-    limits = twin.grad_clip_limits()
-    assert set(limits) == set(twin._param_groups) and limits["qvalue"] == 1e6
-    for i, (k, params) in enumerate(twin._param_groups.items()):
-        ref = torch.nn.utils.clip_grad_norm_(params, limits[k])
-        torch.testing.assert_close(norms[i], ref)
-        for a, b in zip(algo._param_groups[k], params, strict=True):
-            torch.testing.assert_close(a.grad, b.grad)
-    # targets differ from the online networks, then one Polyak step each way
-    for a in (algo, twin):
-        with torch.no_grad():
-            for p in a.parameters():
-                p.add_(1.0)
-    algo.soft_update()
-    twin.target_updater.step()
-    assert algo.__dict__["_soft_pairs"][0], "no target tensors found"
-    sa, sb = algo.state_dict(), twin.state_dict()
-    assert list(sa) == list(sb)
-    for k in sa:
-        torch.testing.assert_close(sa[k], sb[k], msg=k)
-
-
-def test_target_update_follows_a_loss_moved_after_the_first_update():
-    from rcmac.training.algorithms import GroupSpec, build_algorithm
-
-    spec = GroupSpec("hunters", 1, 5, 3, 7, {"hunters": 1, "evader": 1})
-    algo = build_algorithm({"name": "rcmac", "num_cells": [8]}, spec, "cpu")
-    algo.soft_update()  # caches the target tensors
-    algo.loss.to(torch.float64)  # replaces them
-    with torch.no_grad():
-        for p in algo.loss.qvalue_network_params.values(True, True):
-            p.add_(1.0)
-    before = [t.clone() for t in algo.loss.target_qvalue_network_params.values(True, True)]
-    algo.soft_update()
-    after = list(algo.loss.target_qvalue_network_params.values(True, True))
-    assert all(not torch.equal(a, b) for a, b in zip(after, before, strict=True))

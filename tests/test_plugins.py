@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from rcmac.training.algorithms import Algorithm, algorithm_class, load_plugins, register_algorithm
+from rcmac.algorithms import Algorithm, algorithm_class, load_plugins, register_algorithm
 
 ROOT = Path(__file__).resolve().parents[1]
 PLUGIN = ROOT / "examples" / "iddpg_plugin"
@@ -81,11 +81,11 @@ def test_plugin_names_cannot_replace_a_builtin():
 
     with pytest.raises(ValueError, match="'rcmac' .* is taken"):
         register_algorithm(Impostor)
-    assert algorithm_class("rcmac").__module__ == "rcmac.training.algorithms"
+    assert algorithm_class("rcmac").__module__ == "rcmac.algorithms.rcmac"
 
 
 def test_target_that_is_not_an_algorithm_is_refused():
-    from rcmac.training.algorithms import parse_algo_config
+    from rcmac.algorithms import parse_algo_config
 
     with pytest.raises(ValueError, match="not an rcmac Algorithm"):
         parse_algo_config({"_target_": "collections.OrderedDict"}, "hunters")

@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from rcmac.training.algorithms import GroupSpec, build_algorithm
-from rcmac.training.checkpoint import CheckpointError, load_checkpoint
-from rcmac.training.trainer import Trainer, TrainingDiverged, resume_state
+from rcmac.algorithms import GroupSpec, build_algorithm
+from rcmac.checkpoint import CheckpointError, load_checkpoint, load_resumable
+from rcmac.training.trainer import Trainer, TrainingDiverged
 from tests.test_training import compose_cfg
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -125,14 +125,14 @@ def test_bad_checkpoints_are_named_and_nothing_is_overwritten(uninterrupted, tmp
     assert sorted(p.name for p in broken.rglob("*")) == before
     assert (broken / "checkpoints" / "latest.pt").read_bytes() == data[: len(data) // 2]
     with pytest.raises(CheckpointError, match="no checkpoints/latest.pt"):
-        resume_state(tmp_path)
+        load_resumable(tmp_path)
     with pytest.raises(CheckpointError, match="not found"):
-        resume_state(tmp_path / "nothing.pt")
+        load_resumable(tmp_path / "nothing.pt")
     state = torch.load(latest, weights_only=False)
     state["format_version"] = 99
     torch.save(state, tmp_path / "future.pt")
     with pytest.raises(CheckpointError, match="future.pt: checkpoint format 99"):
-        resume_state(tmp_path / "future.pt")
+        load_resumable(tmp_path / "future.pt")
 
 
 def test_resume_refuses_to_change_the_game(uninterrupted, tmp_path):
@@ -161,11 +161,11 @@ def test_nan_stops_training_naming_the_loss_group_and_update(tmp_path):
     evader = trainer.algos["evader"]
     real_update, calls = evader.update, []
 
-    def poisoned(batch):
+    def poisoned(batch, **kw):
         calls.append(1)
         if len(calls) == 9:  # corrupt one critic weight: the next critic loss is NaN
             next(evader.loss.qvalue_network_params.values(True, True)).data.fill_(float("nan"))
-        return real_update(batch)
+        return real_update(batch, **kw)
 
     evader.update = poisoned
     with pytest.raises(TrainingDiverged) as info:

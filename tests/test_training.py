@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from hydra import compose, initialize_config_dir
 
+from rcmac.checkpoint import CheckpointError, load_checkpoint
 from rcmac.cli import CONF_DIR, run_training
-from rcmac.training.checkpoint import CheckpointError, load_checkpoint
 
 TINY = [
     "scenario=b", "env.num_envs=4", "env.game.max_steps=30", "train.episodes=6",
@@ -110,7 +110,7 @@ def test_unknown_key_fails_with_hydra_message(tmp_path):
 
 
 def test_bad_algorithm_value_is_named():
-    from rcmac.training.algorithms import parse_algo_config
+    from rcmac.algorithms import parse_algo_config
 
     with pytest.raises(ValueError, match="lr=-0.1"):
         parse_algo_config({"name": "rcmac", "lr": -0.1}, "hunters")
@@ -172,9 +172,9 @@ def test_group_loaded_from_checkpoint_and_frozen(trained_run, tmp_path):
 def test_prior_is_fitted_on_the_newest_window_of_the_buffer():
     import torch
 
+    from rcmac.algorithms import GroupSpec, build_algorithm
     from rcmac.envs import AUVHuntEnv
-    from rcmac.training.algorithms import GroupSpec, build_algorithm
-    from rcmac.training.replay import group_transitions, make_buffer
+    from rcmac.training.replay import group_transitions, make_buffer, sample_newest
 
     env = AUVHuntEnv("A", num_envs=4, seed=0)
     roll = env.rollout(30, break_when_any_done=False)  # 120 transitions
@@ -185,9 +185,18 @@ def test_prior_is_fitted_on_the_newest_window_of_the_buffer():
     data["next", "hunters", "reward"] = torch.arange(120.0).view(120, 1, 1)  # write order
     buf = make_buffer(100, 16)  # wraps: the oldest 20 are overwritten
     buf.extend(data)
-    algo.after_collection(buf)
-    marks = algo._recent(500)["next", "hunters", "reward"].flatten()
+    assert algo.needs_newest
+    marks = sample_newest(buf, algo.cfg.prior_window, 500)["next", "hunters", "reward"].flatten()
     assert marks.min() >= 90 and marks.max() == 119
+    # the update fits the prior on what the sampler it is handed returns
+    seen = []
+
+    def newest(window, n):
+        seen.append((window, n))
+        return sample_newest(buf, window, n)
+
+    out = algo.update(buf.sample(), newest=newest)
+    assert seen == [(30, 16)] and "loss_prior" in out
     assert algo.optimizers["prior"].param_groups[0]["weight_decay"] > 0
     assert algo.optimizers["actor"].param_groups[0]["weight_decay"] == 0
 
@@ -245,7 +254,8 @@ def test_resume_with_another_capture_threshold_goes_on(tmp_path):
     # window, trains on (it does not stop at once on the old threshold's time)
     from omegaconf import OmegaConf
 
-    from rcmac.training.trainer import Trainer, resume_state
+    from rcmac.checkpoint import load_resumable
+    from rcmac.training.trainer import Trainer
 
     over = ["scenario=a", "agent@algo.hunters=scripted", "train.episodes=500",
             "train.stop_capture_rate=0.75", "train.capture_window=4",
@@ -254,7 +264,7 @@ def test_resume_with_another_capture_threshold_goes_on(tmp_path):
     first = Trainer(compose_cfg(tmp_path, *over, drop=drop))
     done = first.train()
     assert done["time_to_capture_rate_s"] is not None
-    state = resume_state(tmp_path)
+    state = load_resumable(tmp_path)
     cfg = OmegaConf.create(state["config"])
     cfg.train.stop_capture_rate, cfg.train.capture_window = 0.99, 40
     again = Trainer(cfg, resume=state)

@@ -20,23 +20,23 @@ Without installing, name the class with Hydra's ``_target_`` (``conf/algo/iddpg_
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
 from tensordict.utils import NestedKey
 from torch import nn
-from torchrl.objectives import SoftUpdate
 from torchrl.objectives.common import LossModule
 
-from rcmac.modules import AgentMLP
-from rcmac.modules.baselines import DeterministicActor, NoisyPolicy
-from rcmac.training.algorithms import (
+from rcmac.algorithms import (
     Algorithm,
+    FusedSoftUpdate,
     GroupSpec,
-    check_learner_config,
+    LearnerConfig,
     register_algorithm,
 )
+from rcmac.modules import AgentMLP
+from rcmac.modules.baselines import DeterministicActor, NoisyPolicy
 
 
 class LocalCritic(nn.Module):
@@ -105,22 +105,16 @@ class IDDPGLoss(LossModule):
 
 
 @dataclass
-class IDDPGConfig:
-    """The ``algo.<group>`` keys of IDDPG (validated by rcmac before anything runs)."""
+class IDDPGConfig(LearnerConfig):
+    """The ``algo.<group>`` keys of IDDPG (validated by rcmac before anything runs): the
+    shared learner fields (lr, gamma, tau, num_cells, grad_clip, frozen, ...) and its own."""
 
     name: str = "iddpg"
-    lr: float = 3e-4
-    gamma: float = 0.97
-    tau: float = 0.005
     exploration_sigma: float = 0.1
-    num_cells: list[int] = field(default_factory=lambda: [256, 256])
-    share_params: bool = True
-    grad_clip: float | None = 10.0
-    frozen: bool = False
 
     def __post_init__(self):
-        check_learner_config(self)  # lr, gamma, tau, num_cells, grad_clip
-        if self.exploration_sigma < 0:
+        super().__post_init__()  # the shared range checks: lr, gamma, tau, num_cells, grad_clip
+        if not self.exploration_sigma >= 0:
             raise ValueError(f"exploration_sigma={self.exploration_sigma}: must be >= 0")
 
 
@@ -138,7 +132,7 @@ class IDDPG(Algorithm):
         actor = DeterministicActor(o, a, n, **net).to(device)
         self.loss = IDDPGLoss(actor, LocalCritic(o, a, n, **net).to(device), group=g,
                               gamma=cfg.gamma)
-        self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
+        self.target_updater = FusedSoftUpdate(self.loss, tau=cfg.tau)
         self.policy = NoisyPolicy(actor, observation_key=(g, "observation"),
                                   action_key=(g, "action"), sigma=cfg.exploration_sigma)
         self.learns = not cfg.frozen

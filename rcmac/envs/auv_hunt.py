@@ -18,6 +18,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from rcmac.envs.groups import EVADER, GROUPS, HUNTERS
 from rcmac.envs.observations import Observer, evader_obs_dim, hunter_obs_dim, state_dim
 from rcmac.envs.params import GameParams, RewardParams
 from rcmac.envs.physics import (
@@ -41,7 +42,6 @@ from rcmac.envs.rules import (
 )
 from rcmac.envs.scenarios import Scenario, get_scenario
 
-GROUPS = ("hunters", "evader")
 _GAME_FIELDS = {f.name for f in dataclasses.fields(GameParams)}
 _SCENARIO_FIELDS = {f.name for f in dataclasses.fields(Scenario)} - {"name", "n_hunters"}
 _REWARD_FIELDS = {f.name for f in dataclasses.fields(RewardParams)}
@@ -173,8 +173,8 @@ class AUVHuntEnv(EnvBase):
     # ------------------------------------------------------------------ specs
     def _make_specs(self) -> None:
         B, nh, dev = self.num_envs, self.n_hunters, self.device
-        sizes = {"hunters": nh, "evader": 1}
-        obs_dims = {"hunters": hunter_obs_dim(nh), "evader": evader_obs_dim(nh)}
+        sizes = self.group_sizes
+        obs_dims = {HUNTERS: hunter_obs_dim(nh), EVADER: evader_obs_dim(nh)}
         obs, act, rew, done = {}, {}, {}, {}
         for g, n in sizes.items():
             shape = (B, n)
@@ -266,7 +266,7 @@ class AUVHuntEnv(EnvBase):
     def _given_eta(self, tensordict: TensorDictBase) -> torch.Tensor:
         """The state to start from with ``set_state=True``, validated (SPEC 2.1)."""
         parts = []
-        for g, n in (("hunters", self.n_hunters), ("evader", 1)):
+        for g, n in self.group_sizes.items():
             eta = tensordict.get((g, "eta"), None)
             if eta is None:
                 raise ValueError(
@@ -306,7 +306,7 @@ class AUVHuntEnv(EnvBase):
         for bad, what in problems:
             if bad.any():
                 env, agent, comp = (int(i) for i in bad.nonzero()[0])
-                group, k = ("hunters", agent) if agent < self.n_hunters else ("evader", 0)
+                group, k = (HUNTERS, agent) if agent < self.n_hunters else (EVADER, 0)
                 raise ValueError(
                     f"reset(set_state=True): env {env}, {group} agent {k}: {names[comp]}="
                     f"{float(eta[env, agent, comp]):.6g} {what} (box {list(self.game.box)}, "
@@ -407,8 +407,8 @@ class AUVHuntEnv(EnvBase):
             evader["reward"] = rewards[1].view(B, 1, 1)
         return TensorDict(
             {
-                "hunters": TensorDict(hunters, batch_size=(B, nh), device=dev),
-                "evader": TensorDict(evader, batch_size=(B, 1), device=dev),
+                HUNTERS: TensorDict(hunters, batch_size=(B, nh), device=dev),
+                EVADER: TensorDict(evader, batch_size=(B, 1), device=dev),
                 "state": state.t(),
                 "outcome": outcome.unsqueeze(-1),
                 "nearest_distance": nearest.unsqueeze(-1),
@@ -425,9 +425,14 @@ class AUVHuntEnv(EnvBase):
 
     # ------------------------------------------------------------ utilities
     @property
+    def group_sizes(self) -> dict[str, int]:
+        """Agents per group, in the order of the joint action (:data:`GROUPS`)."""
+        return {HUNTERS: self.n_hunters, EVADER: 1}
+
+    @property
     def group_map(self) -> dict[str, list[str]]:
         """TorchRL-style group map: agent names per group."""
-        return {"hunters": [f"hunter_{i}" for i in range(self.n_hunters)], "evader": ["evader"]}
+        return {HUNTERS: [f"hunter_{i}" for i in range(self.n_hunters)], EVADER: ["evader"]}
 
     def game_state(self) -> dict[str, torch.Tensor]:
         """Everything that decides the games from here on: every vehicle's state, the step

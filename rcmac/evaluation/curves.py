@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from rcmac.envs.groups import GROUPS  # noqa: E402
 from rcmac.envs.rules import Outcome  # noqa: E402
 
 COLOURS = {"hunters": "#1b9e77", "evader": "#e7298a"}
@@ -72,7 +73,7 @@ def plot_training_curves(episodes_csv: str | Path, path: str | Path, title: str 
     ax.plot(ep, smooth(d["steps"], window), color="k", label=f"mean of {window}")
     ax.set(title="(b) steps per episode", xlabel="episode")
     ax.legend()
-    for g in ("hunters", "evader"):
+    for g in GROUPS:
         r = d[f"{g}_reward"]
         axes[1, 0].plot(ep, smooth(r, window), color=COLOURS[g], label=g)
         axes[1, 1].plot(ep, smooth(r / np.maximum(d["steps"], 1), window), color=COLOURS[g],

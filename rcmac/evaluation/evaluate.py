@@ -1,4 +1,5 @@
-"""Test episodes (SPEC 4): every game played once, summary numbers and figures.
+"""Test episodes (paper Sec. 4; docs/training.md#test-episodes): every game played once,
+summary numbers and figures.
 
 Evaluation reads policies (from a trainer or a checkpoint), never the trainer's
 internals. ``N`` test episodes are ``N`` games run side by side in one batched
@@ -11,13 +12,17 @@ import json
 from pathlib import Path
 
 import torch
+from omegaconf import OmegaConf
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from rcmac.algorithms import build_algorithms
+from rcmac.checkpoint import load_checkpoint, run_dir_of
+from rcmac.envs.config import make_env
+from rcmac.envs.groups import EVADER, GROUPS, HUNTERS
 from rcmac.envs.rules import Outcome
 from rcmac.evaluation.metrics import Episode, summarize, wilson_interval
 from rcmac.evaluation.trajectories import GameTrajectory, plot_trajectories
-
-GROUPS = ("hunters", "evader")
+from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, JointPolicy
 
 
 @torch.no_grad()
@@ -36,8 +41,8 @@ def play_test_episodes(env, policy, *, deterministic: bool = False, record: int 
     sums = {g: torch.zeros(B, device=env.device) for g in GROUPS}
     k = min(record, B)
     td = env.reset()
-    path_h = [td.get(("hunters", "eta"))[:k, :, :3].cpu()]
-    path_e = [td.get(("evader", "eta"))[:k, 0, :3].cpu()]
+    path_h = [td.get((HUNTERS, "eta"))[:k, :, :3].cpu()]
+    path_e = [td.get((EVADER, "eta"))[:k, 0, :3].cpu()]
     with set_exploration_type(kind):
         for _ in range(env.game.max_steps):
             td = env.step(policy(td))
@@ -48,15 +53,15 @@ def play_test_episodes(env, policy, *, deterministic: bool = False, record: int 
             done = nxt.get("done").view(B) & live
             outcome = torch.where(done, nxt.get("outcome").view(B), outcome)
             steps = torch.where(done, nxt.get("step_count").view(B), steps)
-            path_h.append(nxt.get(("hunters", "eta"))[:k, :, :3].cpu())
-            path_e.append(nxt.get(("evader", "eta"))[:k, 0, :3].cpu())
+            path_h.append(nxt.get((HUNTERS, "eta"))[:k, :, :3].cpu())
+            path_e.append(nxt.get((EVADER, "eta"))[:k, 0, :3].cpu())
             ended |= done
             if ended.all():
                 break
             td = env.step_mdp(td)
     episodes = [
         Episode(index=b + 1, outcome=int(outcome[b]), steps=int(steps[b]),
-                hunters_reward=float(sums["hunters"][b]), evader_reward=float(sums["evader"][b]))
+                hunters_reward=float(sums[HUNTERS][b]), evader_reward=float(sums[EVADER][b]))
         for b in range(B)
     ]
     h = torch.stack(path_h, 1).numpy()  # [k, T+1, n, 3]
@@ -99,11 +104,9 @@ def write_evaluation(out_dir: Path, episodes: list[Episode], trajs: list[GameTra
 
 def evaluation_policy(env, algos: dict, hunters: str | None = None, evader: str | None = None):
     """The joint policy for testing: each group's learned policy, or a scripted stand-in."""
-    from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, JointPolicy
-
     members = {g: a.policy for g, a in algos.items()}
-    for group, name, table in (("hunters", hunters, HUNTER_POLICIES),
-                               ("evader", evader, EVADER_POLICIES)):
+    for group, name, table in ((HUNTERS, hunters, HUNTER_POLICIES),
+                               (EVADER, evader, EVADER_POLICIES)):
         if name:
             if name not in table:
                 raise ValueError(f"eval.{group}={name!r}: scripted {group} are "
@@ -117,15 +120,12 @@ def evaluate_algorithms(cfg, algos: dict, *, episodes: int, deterministic: bool 
                         trajectories: int = 4, seed: int = 12345, device: str = "cpu",
                         out_dir: Path, figures_dir: Path | None = None) -> dict:
     """Play ``episodes`` test games with the given group algorithms and write the results."""
-    from rcmac.envs.config import make_env
-
     torch.manual_seed(seed)
     env = make_env(cfg.env, cfg.scenario, seed=seed, num_envs=int(episodes), device=device,
                    compile_step=False)
     policy = evaluation_policy(env, algos, hunters, evader)
     eps, trajs = play_test_episodes(env, policy, deterministic=deterministic, record=trajectories)
-    opponents = {"hunters": hunters or algos["hunters"].name,
-                 "evader": evader or algos["evader"].name}
+    opponents = {HUNTERS: hunters or algos[HUNTERS].name, EVADER: evader or algos[EVADER].name}
     return write_evaluation(out_dir, eps, trajs, env, figures_dir=figures_dir, extra={
         "scenario": env.scenario.name, "players": opponents, "deterministic": deterministic,
         "seed": seed})
@@ -139,11 +139,9 @@ def evaluate_against_scripted(cfg, algos: dict, *, episodes: int, out_dir: Path,
     Writes ``out_dir/<group>_vs_<policy>/summary.json``; returns ``{"<group>_vs_<policy>":
     {capture_rate, escape_rate, ...}}``. Groups that are themselves scripted are skipped.
     """
-    from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES
-
     results = {}
-    for group, other, table in (("hunters", "evader", EVADER_POLICIES),
-                                ("evader", "hunters", HUNTER_POLICIES)):
+    for group, other, table in ((HUNTERS, EVADER, EVADER_POLICIES),
+                                (EVADER, HUNTERS, HUNTER_POLICIES)):
         if algos[group].name == "scripted":
             continue
         for name in sorted(table):
@@ -160,23 +158,16 @@ def evaluate_against_scripted(cfg, algos: dict, *, episodes: int, out_dir: Path,
 def evaluate_checkpoint(checkpoint: str | Path, *, episodes: int = 500, out_dir=None,
                         figures_dir=None, device: str = "cpu", **kwargs) -> dict:
     """Rebuild both groups from a checkpoint and play test episodes (``rcmac-eval``)."""
-    from omegaconf import OmegaConf
-
-    from rcmac.envs.config import make_env
-    from rcmac.training.checkpoint import load_checkpoint
-    from rcmac.training.trainer import build_algorithms
-
     state = load_checkpoint(checkpoint, map_location=device)
     cfg = OmegaConf.create(state["config"])
     probe = make_env(cfg.env, cfg.scenario, num_envs=1, device=device, compile_step=False)
-    algo_cfg = OmegaConf.to_container(cfg.algo, resolve=True)
-    for g in algo_cfg:
-        algo_cfg[g].pop("checkpoint", None)  # the weights come from this checkpoint
-    algos = build_algorithms(algo_cfg, probe, device)
+    # the weights come from this checkpoint, not from the run's own warm starts
+    algos = build_algorithms(OmegaConf.to_container(cfg.algo, resolve=True), probe, device,
+                             warm_start=False)
     for g, a in algos.items():
         a.load_state_dict(state["algorithms"][g])
     ckpt = Path(state["path"]).resolve()
-    run_dir = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else ckpt.parent
+    run_dir = run_dir_of(ckpt)
     if out_dir is None:  # beside the run's own eval/, never over it
         tag = "".join(f"_{g}-{kwargs[g]}" for g in GROUPS if kwargs.get(g))
         out_dir = run_dir / f"eval_{ckpt.stem}{tag}"

@@ -11,14 +11,13 @@ means nothing in a competitive game.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import torch
 from tensordict import TensorDictBase
 
+from rcmac.envs.groups import GROUPS
 from rcmac.envs.rules import Outcome
-
-GROUPS = ("hunters", "evader")
 
 
 @dataclass
@@ -78,6 +77,16 @@ class EpisodeTracker:
                 self._sums[g] = cums[g][:, -1]
         self.episodes.extend(new)
         return new
+
+    def state_dict(self) -> dict:
+        """The running sums of the games in progress and every finished episode."""
+        return {"sums": {g: s.clone() for g, s in self._sums.items()},
+                "episodes": [asdict(e) for e in self.episodes]}
+
+    def load_state_dict(self, state: dict) -> None:
+        device = next(iter(self._sums.values())).device
+        self._sums = {g: s.to(device) for g, s in state["sums"].items()}
+        self.episodes = [Episode(**e) for e in state["episodes"]]
 
 
 def summarize(episodes: list[Episode]) -> dict[str, float | int | None]:

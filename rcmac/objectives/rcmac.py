@@ -30,10 +30,10 @@ from rcmac.modules.networks import (
     TwinQCritic,
 )
 
-__all__ = ["RCMACLoss"]
+__all__ = ["COMPETITOR_MODES", "RHO_ACTIONS", "RCMACLoss"]
 
-_RHO_ACTIONS = ("fresh", "buffer")
-_COMPETITOR_MODES = ("paper", "adversarial")
+RHO_ACTIONS = ("fresh", "buffer")
+COMPETITOR_MODES = ("paper", "adversarial")
 _LOSS_FUNCTIONS = ("l2", "smooth_l1")
 _REDUCTIONS = ("mean", "sum")
 
@@ -299,8 +299,8 @@ class RCMACLoss(LossModule):
     ) -> None:
         super().__init__()
         for name, value, allowed in (
-            ("rho_action", rho_action, _RHO_ACTIONS),
-            ("competitor_mode", competitor_mode, _COMPETITOR_MODES),
+            ("rho_action", rho_action, RHO_ACTIONS),
+            ("competitor_mode", competitor_mode, COMPETITOR_MODES),
             ("loss_function", loss_function, _LOSS_FUNCTIONS),
             ("reduction", reduction, _REDUCTIONS),
         ):

@@ -3,7 +3,7 @@
 ``conf/config.yaml`` starts from :class:`Config` (stored as ``config_schema``), so a
 mistyped or unknown key anywhere fails with Hydra's message before anything runs.
 The per-group algorithm configs are validated against each algorithm's own
-schema when the algorithm is built (:func:`rcmac.training.algorithms.parse_algo_config`).
+schema when the algorithm is built (:func:`rcmac.algorithms.parse_algo_config`).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 
 from rcmac.envs.config import EnvConfig, ScenarioConfig
+from rcmac.envs.groups import GROUPS
 
 
 @dataclass
@@ -155,8 +156,8 @@ def validate_config(cfg) -> None:
     """
     from omegaconf import OmegaConf
 
+    from rcmac.algorithms import parse_algo_config
     from rcmac.envs.config import check_device, make_scenario
-    from rcmac.training.algorithms import parse_algo_config
 
     def check(key, fn, strip=()):
         try:
@@ -180,12 +181,11 @@ def validate_config(cfg) -> None:
     if int(cfg.seed) < 0:
         raise ConfigError(f"seed={cfg.seed}: must be >= 0")
     algo = OmegaConf.to_container(cfg.algo, resolve=True)
-    for group in ("hunters", "evader"):
+    for group in GROUPS:
         if group not in algo:
             raise ConfigError(f"algo.{group} is missing: give each group an algorithm (e.g. "
                               f"algo=rcmac, or agent@algo.{group}=maddpg)")
-        g = {k: v for k, v in algo[group].items() if k != "checkpoint"}
-        check(f"algo.{group}", lambda g=g, group=group: parse_algo_config(g, group))
+        check(f"algo.{group}", lambda group=group: parse_algo_config(algo[group], group))
 
 
 def register_configs() -> None:
@@ -197,9 +197,9 @@ def register_configs() -> None:
     cs.store(name="eval_schema", node=EvalJobConfig)
     from omegaconf import OmegaConf
 
-    from rcmac.training.algorithms import load_plugins
+    from rcmac.algorithms import load_plugins
 
     for name, cls in load_plugins().items():
         node = OmegaConf.structured(cls.config_class)
         cs.store(group="agent", name=name, node=node)
-        cs.store(group="algo", name=name, node={"hunters": node, "evader": node})
+        cs.store(group="algo", name=name, node={g: node for g in GROUPS})

@@ -15,20 +15,19 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import RandomSampler
 
+from rcmac.envs.groups import GROUPS
 from rcmac.modules import other_actions
-
-GROUP_ORDER = ("hunters", "evader")
 
 
 def group_transitions(batch: TensorDictBase, group: str, extra_keys: tuple[str, ...] = (),
                       flatten: bool = True) -> TensorDict:
     """A ``[num_envs, T]`` collector batch as ``[num_envs * T]`` transitions of ``group``
     (``flatten=False``: kept ``[num_envs, T]``)."""
-    actions = {g: batch.get((g, "action")) for g in GROUP_ORDER}
+    actions = {g: batch.get((g, "action")) for g in GROUPS}
     per_agent = {
         "observation": batch.get((group, "observation")),
         "action": actions[group],
-        "other_action": other_actions(actions, group, list(GROUP_ORDER)),
+        "other_action": other_actions(actions, group, list(GROUPS)),
     }
     for k in extra_keys:
         v = batch.get((group, k), None)
@@ -74,11 +73,11 @@ class NextOtherAction:
         self.group = group
         self._held: TensorDict | None = None
 
-    def state(self) -> TensorDict | None:
+    def state_dict(self) -> TensorDict | None:
         """The step held back for the next call (part of a checkpoint)."""
         return None if self._held is None else self._held.clone()
 
-    def load_state(self, held: TensorDict | None) -> None:
+    def load_state_dict(self, held: TensorDict | None) -> None:
         self._held = None if held is None else held.clone()
 
     def __call__(self, td: TensorDict) -> TensorDict:
@@ -94,6 +93,19 @@ class NextOtherAction:
         td.set(("next", g, "other_action"), torch.where(ended, other, nxt))
         self._held = td[:, -1:].exclude(("next", g, "other_action"))
         return td[:, :-1].reshape(-1)
+
+
+def sample_newest(buffer: TensorDictReplayBuffer, window: int, n: int) -> TensorDictBase:
+    """``n`` uniform draws from the newest ``window`` transitions of ``buffer`` (all of them
+    while it holds fewer), oldest overwritten first as the buffer wraps. The trainer hands
+    this, bound to a group's buffer, to learners that set ``needs_newest`` (RCMAC's prior,
+    docs/algorithm.md)."""
+    size = len(buffer)
+    k = min(size, window)
+    capacity = len(buffer.storage) if size < buffer.storage.max_size else buffer.storage.max_size
+    back = torch.randint(k, (n,), device=buffer.storage.device)
+    newest = (buffer.write_count - 1 - back) % capacity
+    return buffer.storage[newest]
 
 
 def make_buffer(capacity: int, batch_size: int, device: torch.device | str = "cpu",

@@ -19,6 +19,7 @@ import random
 import signal
 import time
 from dataclasses import asdict
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -28,19 +29,19 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from tqdm.auto import tqdm
 
+from rcmac.algorithms import NonFiniteError, build_algorithms
+from rcmac.checkpoint import CheckpointError, keep_newest, link_or_copy, save_checkpoint
 from rcmac.envs.config import make_env, to_plain
-from rcmac.evaluation.metrics import Episode, EpisodeTracker, summarize
+from rcmac.envs.groups import GROUPS
+from rcmac.evaluation.metrics import EpisodeTracker, summarize
 from rcmac.policies import JointPolicy
-from rcmac.training.algorithms import Algorithm, GroupSpec, NonFiniteError, build_algorithm
-from rcmac.training.checkpoint import (
-    CheckpointError,
-    keep_newest,
-    link_or_copy,
-    load_checkpoint,
-    save_checkpoint,
-)
 from rcmac.training.logging import MetricsLogger
-from rcmac.training.replay import GROUP_ORDER, NextOtherAction, group_transitions, make_buffer
+from rcmac.training.replay import (
+    NextOtherAction,
+    group_transitions,
+    make_buffer,
+    sample_newest,
+)
 
 
 class TrainingInterrupted(RuntimeError):
@@ -101,35 +102,19 @@ def _buffer_state_to(state: dict, device) -> dict:
     return {**state, "_storage": {**storage, "_storage": _to(storage["_storage"], device)}}
 
 
-def build_algorithms(algo_cfg: dict, env, device) -> dict[str, Algorithm]:
-    """One algorithm instance per group, from ``cfg.algo.<group>``."""
-    algos = {}
-    for g in GROUP_ORDER:
-        if g not in algo_cfg:
-            raise ValueError(f"algo.{g} is missing: give each group an algorithm "
-                             f"(e.g. algo=rcmac, or algo.{g}.name=scripted)")
-        spec = GroupSpec.from_env(env, g)
-        group_cfg = dict(algo_cfg[g])
-        ckpt = group_cfg.pop("checkpoint", None)  # start this group from an earlier run
-        algo = build_algorithm(group_cfg, spec, device, env=env)
-        if ckpt:
-            state = load_checkpoint(ckpt, map_location=device)
-            if g not in state["algorithms"]:
-                raise ValueError(f"algo.{g}.checkpoint={ckpt}: it holds no {g!r} group")
-            try:
-                algo.load_state_dict(state["algorithms"][g])
-            except RuntimeError as err:
-                raise ValueError(f"algo.{g}.checkpoint={state['path']} does not fit this "
-                                 f"{g} network (another scenario or width?): {err}") from err
-        algos[g] = algo
-    return algos
-
-
 class Trainer:
     """Runs one competitive training job from a composed :class:`~rcmac.training.config.Config`.
 
-    ``resume``: a checkpoint's state (:func:`~rcmac.training.checkpoint.load_checkpoint`) to
-    continue from; the run folder is then the checkpoint's own.
+    ``resume``: a checkpoint's state (:func:`rcmac.checkpoint.load_resumable`) to continue
+    from; the run folder is then the checkpoint's own.
+
+    Run state is owned by its parts, each with ``state_dict()`` / ``load_state_dict()``
+    (the algorithms with their optimisers, the replay buffers, the next-action lags, the
+    episode tracker, the trainer's own progress); a checkpoint is the list of them
+    (:meth:`_parts`), plus the games, the collector's position and the RNG states, which are
+    put back once the collector exists. New state goes into a part, never into
+    :meth:`state` alone: ``tests/test_resume.py`` checks that a resumed run continues
+    bit-identically.
     """
 
     def __init__(self, cfg: DictConfig | dict, run_dir: str | Path | None = None,
@@ -143,11 +128,9 @@ class Trainer:
         seed_everything(int(c.seed))
         self.device = torch.device(c.device)
         self.env = make_env(c.env, c.scenario, seed=int(c.seed), device=str(self.device))
-        algo_cfg = to_plain(c.algo)
-        if resume is not None:  # the checkpoint has the weights: no warm-start files needed
-            algo_cfg = {g: {k: v for k, v in a.items() if k != "checkpoint"}
-                        for g, a in algo_cfg.items()}
-        self.algos = build_algorithms(algo_cfg, self.env, self.device)
+        # a resumed run has its weights in the checkpoint: no warm-start files are read
+        self.algos = build_algorithms(to_plain(c.algo), self.env, self.device,
+                                      warm_start=resume is None)
         self.learning = [g for g, a in self.algos.items() if a.learns]
         self.policy = JointPolicy({g: a.policy for g, a in self.algos.items()})
         self.buffers = {
@@ -176,14 +159,71 @@ class Trainer:
         OmegaConf.save(c, self.run_dir / "config.yaml", resolve=True)
 
     # -------------------------------------------------------------- checkpoints
+    def _parts(self) -> dict[str, tuple]:
+        """The run's stateful parts: checkpoint key -> ``(state_dict, load_state_dict)``."""
+        algos = self.algos
+        return {
+            "algorithms": (lambda: {g: a.state_dict() for g, a in algos.items()},
+                           lambda s: [a.load_state_dict(s[g]) for g, a in algos.items()]),
+            "optimizers": (lambda: {g: a.optimizer_state() for g, a in algos.items()},
+                           lambda s: [a.load_optimizer_state(s[g]) for g, a in algos.items()]),
+            "buffers": (self._buffers_state, self._load_buffers),
+            "next_actions": (lambda: {g: lag.state_dict() for g, lag in self.next_actions.items()},
+                             lambda s: [lag.load_state_dict(_to(s[g], self.device))
+                                        for g, lag in self.next_actions.items()]),
+            "tracker": (self.tracker.state_dict, self.tracker.load_state_dict),
+            "progress": (self._progress_state, self._load_progress),
+        }
+
     def state(self) -> dict[str, Any]:
         """Everything needed to continue this run exactly (see the module docstring)."""
-        t = self.cfg.train
         collector = self._collector
+        parts = {k: save() for k, (save, _) in self._parts().items()}
+        progress = parts.pop("progress")  # (kept at the top level, as checkpoints always were)
         return {
-            "config": to_plain(self.cfg),
-            "algorithms": {g: a.state_dict() for g, a in self.algos.items()},
-            "optimizers": {g: a.optimizer_state() for g, a in self.algos.items()},
+            "config": to_plain(self.cfg), **parts, **progress,
+            "wandb_run_id": self.logger.run_id,
+            "log_rows": self.logger.rows(),
+            "rng": rng_state(),
+            "env": self.env.game_state(),
+            "carrier": (_collector_position(collector) if collector is not None
+                        else self._carrier),
+        }
+
+    def _load(self, state: dict[str, Any]) -> None:
+        path = state.get("path", "the checkpoint")
+        parts = self._parts()
+        try:
+            for key, (_, load) in parts.items():
+                load(state if key == "progress" else state[key])
+            self.env.load_game_state(state["env"])  # (checks that the games fit this env)
+        except CheckpointError as err:
+            raise CheckpointError(f"{path}: {err}") from err
+        except (KeyError, RuntimeError, ValueError) as err:
+            raise CheckpointError(f"{path}: does not fit this run's config (another "
+                                  f"scenario, algorithm or width?): {type(err).__name__}: "
+                                  f"{err}") from err
+        # put back once the collector exists (its construction resets the games)
+        self._carrier = _to(state["carrier"], self.device)
+        self._rng = state["rng"]
+        self._resume_env = state["env"]
+        self.last_checkpoint = Path(state["path"]) if "path" in state else None
+
+    def _buffers_state(self) -> dict | None:
+        if not self.cfg.train.checkpoint_buffers:
+            return None
+        return {g: b.state_dict() for g, b in self.buffers.items()}
+
+    def _load_buffers(self, state: dict | None) -> None:
+        if state is None:
+            raise CheckpointError("written with train.checkpoint_buffers=false, it holds no "
+                                  "replay contents to resume from")
+        for g, b in self.buffers.items():
+            b.load_state_dict(_buffer_state_to(state[g], self.device))
+
+    def _progress_state(self) -> dict[str, Any]:
+        """The loop's own counters and clocks, and the losses not yet logged."""
+        return {
             "counters": dict(self.counters),
             "elapsed_s": self.elapsed,
             "timings": dict(self.timings),
@@ -191,43 +231,10 @@ class Trainer:
                                 {"s": self.capture_reached_s,
                                  "rate": self.cfg.train.stop_capture_rate,
                                  "window": self.cfg.train.capture_window}),
-            "wandb_run_id": self.logger.run_id,
-            "log_rows": self.logger.rows(),
-            "rng": rng_state(),
-            "env": self.env.game_state(),
-            "carrier": (collector._carrier.clone() if getattr(collector, "_carrier", None)
-                        is not None else self._carrier),
-            "buffers": ({g: b.state_dict() for g, b in self.buffers.items()}
-                        if t.checkpoint_buffers else None),
-            "next_actions": {g: lag.state() for g, lag in self.next_actions.items()},
-            "tracker": {"sums": {g: s.clone() for g, s in self.tracker._sums.items()},
-                        "episodes": [asdict(e) for e in self.tracker.episodes]},
             "pending_losses": {k: torch.stack(v) for k, v in self._losses.items()},
         }
 
-    def _load(self, state: dict[str, Any]) -> None:
-        path = state.get("path", "the checkpoint")
-        try:
-            for g, a in self.algos.items():
-                a.load_state_dict(state["algorithms"][g])
-                for k, opt in getattr(a, "optimizers", {}).items():
-                    opt.load_state_dict(state["optimizers"][g][k])
-            if state.get("buffers") is None:
-                raise CheckpointError(f"{path}: written with train.checkpoint_buffers=false, "
-                                      "it holds no replay contents to resume from")
-            for g, b in self.buffers.items():
-                b.load_state_dict(_buffer_state_to(state["buffers"][g], self.device))
-            for g, lag in self.next_actions.items():
-                lag.load_state(_to(state["next_actions"][g], self.device))
-            self.env.load_game_state(state["env"])  # (checks that the games fit this env)
-        except (KeyError, RuntimeError, ValueError) as err:
-            if isinstance(err, CheckpointError):
-                raise
-            raise CheckpointError(f"{path}: does not fit this run's config (another "
-                                  f"scenario, algorithm or width?): {type(err).__name__}: "
-                                  f"{err}") from err
-        self.tracker._sums = _to(state["tracker"]["sums"], self.device)
-        self.tracker.episodes = [Episode(**e) for e in state["tracker"]["episodes"]]
+    def _load_progress(self, state: dict[str, Any]) -> None:
         self.counters = dict(state["counters"])
         self.elapsed = float(state["elapsed_s"])
         self.timings = dict(state.get("timings", self.timings))
@@ -237,10 +244,6 @@ class Trainer:
         self.capture_reached_s = (reached["s"] if reached and (reached["rate"], reached["window"])
                                   == (t.stop_capture_rate, t.capture_window) else None)
         self._losses = {k: list(v) for k, v in _to(state["pending_losses"], self.device).items()}
-        self._carrier = _to(state["carrier"], self.device)
-        self._rng = state["rng"]
-        self._resume_env = state["env"]
-        self.last_checkpoint = Path(state["path"]) if "path" in state else None
 
     def save(self, name: str) -> Path:
         self._check_parameters()  # never write a checkpoint with NaN/inf parameters
@@ -285,7 +288,7 @@ class Trainer:
             # the collector's current step and the RNG states, in that order
             self.env.load_game_state(self._resume_env)
             if self._carrier is not None:
-                collector._carrier = self._carrier.to(collector._carrier.device)
+                _set_collector_position(collector, self._carrier)
             set_rng_state(self._rng)
             self._resume_env = self._rng = None
         return collector
@@ -330,8 +333,8 @@ class Trainer:
             raise
         finally:
             _restore_signals(handlers)
-            if getattr(collector, "_carrier", None) is not None:
-                self._carrier = collector._carrier.clone()  # for the final checkpoint
+            if _collector_position(collector) is not None:  # for the final checkpoint
+                self._carrier = _collector_position(collector)
             collector.shutdown()
             self._collector = None
             bar.close()
@@ -393,8 +396,10 @@ class Trainer:
         """``rounds`` update rounds: one gradient step of every learning group each."""
         for _ in range(rounds):
             for g in self.learning:
+                algo, buf = self.algos[g], self.buffers[g]
+                newest = {"newest": partial(sample_newest, buf)} if algo.needs_newest else {}
                 try:
-                    out = self.algos[g].update(self.buffers[g].sample())
+                    out = algo.update(buf.sample(), **newest)
                 except NonFiniteError as err:
                     raise TrainingDiverged(
                         f"group {g}, update {self.counters['updates'] + 1} "
@@ -435,12 +440,25 @@ class Trainer:
             "timeout_rate": s.get("timeout_rate", math.nan),
             "mean_steps": s.get("mean_steps", math.nan),
         }
-        for g in GROUP_ORDER:
+        for g in GROUPS:
             row[f"{g}/episode_reward"] = s.get(f"{g}_mean_reward", math.nan)
             row[f"{g}/reward_per_step"] = s.get(f"{g}_reward_per_step", math.nan)
         row.update({k: torch.stack(list(v)).float().mean().item() for k, v in losses.items()})
         self.logger.log(row, step=self.counters["frames"])
         return row
+
+
+def _collector_position(collector) -> TensorDictBase | None:
+    """A copy of the collector's current step (the tensordict its next batch starts from).
+    torchrl 0.15's ``Collector`` keeps it in the private ``_carrier``, and its
+    ``state_dict()`` does not hold it: this accessor and the next are the only places that
+    know."""
+    carrier = getattr(collector, "_carrier", None)
+    return None if carrier is None else carrier.clone()
+
+
+def _set_collector_position(collector, carrier: TensorDictBase) -> None:
+    collector._carrier = carrier.to(collector._carrier.device)
 
 
 def _catch_signals(stop: list[int]) -> dict:
@@ -463,21 +481,3 @@ def _catch_signals(stop: list[int]) -> dict:
 def _restore_signals(saved: dict) -> None:
     for sig, old in saved.items():
         signal.signal(sig, old)
-
-
-def resume_state(path: str | Path, map_location="cpu") -> dict[str, Any]:
-    """The checkpoint to resume a run from: ``RUN_DIR`` (its ``checkpoints/latest.pt``) or a
-    ``.pt`` file. Errors name the file and what is wrong."""
-    p = Path(path)
-    if p.is_dir():
-        latest = p / "checkpoints" / "latest.pt"
-        if not latest.exists():
-            raise CheckpointError(f"{p}: no checkpoints/latest.pt in this folder; pass a run "
-                                  "folder of rcmac-train or a checkpoint file")
-        p = latest
-    state = load_checkpoint(p, map_location=map_location)
-    missing = [k for k in ("rng", "env", "buffers", "tracker", "log_rows") if k not in state]
-    if missing:
-        raise CheckpointError(f"{state['path']}: holds no {', '.join(missing)}; it can be "
-                              "evaluated or used as algo.<group>.checkpoint, not resumed")
-    return state

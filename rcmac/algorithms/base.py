@@ -1,0 +1,258 @@
+"""The algorithm interface: what one group's learner is, and the config every learner shares.
+
+An :class:`Algorithm` owns everything one group needs to act and learn: its policy
+(a ``TensorDictModuleBase`` reading ``(group, "observation")`` and writing
+``(group, "action")``), its loss, one optimiser per network and the target
+updates. The trainer owns the env, the collector and the replay buffers, and
+calls :meth:`Algorithm.update` with minibatches of this group's transitions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
+from torch import nn
+
+from rcmac.algorithms.updates import GradClipper
+from rcmac.envs.groups import HUNTERS
+from rcmac.modules import opponent_mask
+from rcmac.modules.baselines import CentralCritic
+
+#: ``newest(window, n)``: ``n`` uniform draws from the newest ``window`` transitions of this
+#: group's replay (handed to :meth:`Algorithm.update` by the trainer, see ``needs_newest``)
+NewestSampler = Callable[[int, int], TensorDictBase]
+
+
+@dataclass
+class GroupSpec:
+    """What an algorithm needs to know about its group and the game."""
+
+    group: str
+    n_agents: int
+    observation_dim: int
+    action_dim: int
+    state_dim: int
+    group_sizes: dict[str, int]
+
+    @property
+    def other_action_dim(self) -> int:
+        return (sum(self.group_sizes.values()) - 1) * self.action_dim
+
+    @property
+    def opponent_mask(self) -> torch.Tensor:
+        return opponent_mask(self.group_sizes, self.group, self.action_dim)
+
+    @property
+    def is_hunters(self) -> bool:
+        return self.group == HUNTERS
+
+    @classmethod
+    def from_env(cls, env, group: str) -> GroupSpec:
+        """The spec of ``group`` in ``env``; the sizes of every group from ``env.group_map``."""
+        obs = env.observation_spec[group, "observation"].shape
+        return cls(
+            group=group, n_agents=obs[-2], observation_dim=obs[-1],
+            action_dim=env.full_action_spec[group, "action"].shape[-1],
+            state_dim=env.observation_spec["state"].shape[-1],
+            group_sizes={g: len(agents) for g, agents in env.group_map.items()},
+        )
+
+
+class NonFiniteError(FloatingPointError):
+    """A loss, gradient or parameter became NaN or infinite; the message names which."""
+
+
+class Algorithm(nn.Module):
+    """Base class of a group's learner. Subclasses set ``name`` and ``config_class``."""
+
+    name: ClassVar[str] = ""
+    config_class: ClassVar[type] = object
+    #: per-agent keys the policy writes beside the action that the replay should keep
+    extra_keys: ClassVar[tuple[str, ...]] = ()
+    #: the replay should hold the others' actual next joint action ("next", group, "other_action")
+    needs_next_other_action: bool = False
+    #: :meth:`update` takes ``newest=``, a sampler of the newest transitions (RCMAC's prior)
+    needs_newest: bool = False
+    learns: bool = True
+
+    def __init__(self, spec: GroupSpec, cfg: Any, device: torch.device):
+        super().__init__()
+        self.spec, self.cfg, self.device = spec, cfg, torch.device(device)
+
+    policy: TensorDictModuleBase
+
+    def update(self, batch: TensorDictBase,
+               newest: NewestSampler | None = None) -> dict[str, torch.Tensor]:
+        """One gradient step on a minibatch of this group's transitions; returns metrics.
+        ``newest`` is given only to algorithms that set ``needs_newest``."""
+        raise NotImplementedError
+
+    def after_collection(self, buffer) -> dict[str, float]:
+        """Optional hook after each collected batch, with this group's replay buffer (read it,
+        do not keep it: the trainer owns it); returns metrics to log."""
+        return {}
+
+    # ---- shared by the gradient-based learners: one optimiser per network
+    def setup_optimizers(self, networks: Mapping[str, Any], *, lr: float,
+                         weight_decay: Mapping[str, float] | None = None) -> None:
+        """One (fused) Adam per network; ``networks`` maps a name to its parameters."""
+        wd = dict(weight_decay or {})
+        self._param_groups = {
+            k: list(p.values(True, True)) if isinstance(p, TensorDictBase) else list(p)
+            for k, p in networks.items()
+        }
+        self.optimizers = {k: adam(p, lr, wd.get(k, 0.0)) for k, p in self._param_groups.items()}
+        # a wrong network name in grad_clip_per_network fails here, before training
+        self.clipper = GradClipper(self._param_groups, self.grad_clip_limits())
+
+    def gradient_step(self, out: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Sum the ``loss_*`` entries of ``out``, one backward, clip each network's gradient,
+        step every optimiser and the target networks; returns ``out`` detached (the update's
+        metrics).
+
+        Each loss term must reach only its own network's parameters (the loss modules detach
+        the rest), so a single backward of the sum gives every network its own gradient.
+        A non-finite loss or gradient raises :class:`NonFiniteError` naming it, before any
+        parameter moves (one host sync per update for the check).
+        """
+        names = [k for k in out if k.startswith("loss_")]
+        losses = torch.stack([out[k] for k in names])
+        for opt in self.optimizers.values():
+            opt.zero_grad(set_to_none=True)
+        losses.sum().backward()
+        norms = self.clipper()
+        # one host sync for the whole check, before any parameter moves
+        if not bool(torch.isfinite(torch.cat((losses.detach(), norms))).all()):
+            bad = [f"{k}={float(out[k].detach())}" for k in names
+                   if not torch.isfinite(out[k])]
+            if bad:
+                raise NonFiniteError(f"non-finite loss {', '.join(bad)}")
+            bad = [f"{k} (norm {float(n)})" for k, n in zip(self._param_groups, norms,
+                                                           strict=True) if not torch.isfinite(n)]
+            raise NonFiniteError(f"non-finite gradient of the {', '.join(bad)} network(s), "
+                                 f"from {', '.join(names)}")
+        for opt in self.optimizers.values():
+            opt.step()
+        updater = getattr(self, "target_updater", None)
+        if updater is not None:
+            updater.step()
+        return {k: v.detach() for k, v in out.items()}
+
+    def grad_clip_limits(self) -> dict[str, float]:
+        """Each network's gradient-norm limit: ``grad_clip`` for all, replaced per network by
+        ``grad_clip_per_network`` (e.g. ``{qvalue: 10, actor: 1}``); networks without a limit
+        are left out."""
+        default = getattr(self.cfg, "grad_clip", None)
+        per = dict(getattr(self.cfg, "grad_clip_per_network", None) or {})
+        unknown = sorted(set(per) - set(self._param_groups))
+        if unknown:
+            raise ValueError(f"algo.{self.spec.group}.grad_clip_per_network: unknown network(s) "
+                             f"{unknown}; this algorithm's networks are "
+                             f"{sorted(self._param_groups)}")
+        limits = {k: per.get(k, default) for k in self._param_groups}
+        return {k: v for k, v in limits.items() if v}
+
+    def optimizer_state(self) -> dict:
+        return {k: o.state_dict() for k, o in getattr(self, "optimizers", {}).items()}
+
+    def load_optimizer_state(self, state: Mapping) -> None:
+        for k, opt in getattr(self, "optimizers", {}).items():
+            opt.load_state_dict(state[k])
+
+
+# ------------------------------------------------------------ shared config
+@dataclass
+class LearnerConfig:
+    """The fields every gradient-based learner shares; each algorithm's config inherits them."""
+
+    name: str = ""
+    lr: float = 3e-4
+    gamma: float = 0.97
+    tau: float = 0.005
+    num_cells: list[int] = field(default_factory=lambda: [256, 256])
+    activation: str = "relu"
+    share_params: bool = True
+    grad_clip: float | None = 10.0  # gradient-norm limit of every network (null: none)
+    grad_clip_per_network: dict[str, float] = field(default_factory=dict)  # e.g. {actor: 1}
+    frozen: bool = False
+
+    def __post_init__(self):
+        check_learner_config(self)
+
+
+@dataclass
+class SoftLearnerConfig(LearnerConfig):
+    """A maximum-entropy learner (RCMAC, MASAC): the entropy weight alpha."""
+
+    alpha_init: float = 0.2
+    fixed_alpha: bool = False
+    target_entropy: Any = "auto"
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not self.alpha_init > 0:
+            raise ValueError(f"alpha_init={self.alpha_init}: must be > 0")
+        check_target_entropy(self.target_entropy)
+
+
+def check_learner_config(cfg) -> None:
+    """The range checks every gradient-based learner's config shares (``lr``, ``gamma``,
+    ``tau``, ``num_cells``, ``grad_clip``); :class:`LearnerConfig` calls it."""
+    if not cfg.lr > 0:
+        raise ValueError(f"lr={cfg.lr}: must be > 0")
+    if not 0 < cfg.gamma <= 1:
+        raise ValueError(f"gamma={cfg.gamma}: must be in (0, 1]")
+    if not 0 < cfg.tau <= 1:
+        raise ValueError(f"tau={cfg.tau}: must be in (0, 1]")
+    if not cfg.num_cells or min(cfg.num_cells) < 1:
+        raise ValueError(f"num_cells={cfg.num_cells}: positive layer widths")
+    if cfg.grad_clip is not None and not cfg.grad_clip > 0:
+        raise ValueError(f"grad_clip={cfg.grad_clip}: must be > 0, or null for no clipping")
+    for k, v in (getattr(cfg, "grad_clip_per_network", None) or {}).items():
+        if not v > 0:
+            raise ValueError(f"grad_clip_per_network.{k}={v}: must be > 0")
+
+
+def check_target_entropy(value) -> None:
+    if value == "auto":
+        return
+    try:
+        float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"target_entropy={value!r}: 'auto' (-action_dim) or a number") from None
+
+
+def network_kwargs(cfg) -> dict[str, Any]:
+    """The network shape a learner config gives (``share_params``, ``num_cells``,
+    ``activation``), as keyword arguments of the :mod:`rcmac.modules` networks."""
+    return dict(share_params=cfg.share_params, num_cells=tuple(cfg.num_cells),
+                activation=cfg.activation)
+
+
+def adam(params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
+    """Adam, fused where the device supports it."""
+    try:
+        return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
+    except (RuntimeError, TypeError):  # pragma: no cover - older builds / devices
+        return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay)
+
+
+def critic_module(spec: GroupSpec, net: dict, device) -> TensorDictModule:
+    """A centralised critic ``Q_i(s, a_i, a_-i)`` for torchrl's losses (MASAC, MADDPG)."""
+    g = spec.group
+    critic = CentralCritic(spec.state_dim, spec.action_dim, spec.other_action_dim,
+                           spec.n_agents, **net).to(device)
+    return TensorDictModule(critic, in_keys=["state", (g, "action"), (g, "other_action")],
+                            out_keys=[(g, "state_action_value")])
+
+
+def set_group_keys(loss, group: str, **extra) -> None:
+    """Point a torchrl loss at ``group``'s nested reward, done and value keys."""
+    loss.set_keys(state_action_value=(group, "state_action_value"), reward=(group, "reward"),
+                  done=(group, "done"), terminated=(group, "terminated"),
+                  priority=(group, "td_error"), **extra)

@@ -1,0 +1,105 @@
+"""RCMAC for one group (paper Sec. 2.3-2.4, Algorithm 1): conditional actor, competitor
+model, prior and twin soft critics, trained by :class:`rcmac.objectives.RCMACLoss`.
+
+The choices the paper leaves open are in ``docs/algorithm.md`` ("Points the paper leaves
+open"); the defaults follow the paper's Table 1 where it has them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from tensordict import TensorDictBase
+
+from rcmac.algorithms.base import (
+    Algorithm,
+    GroupSpec,
+    NewestSampler,
+    SoftLearnerConfig,
+    network_kwargs,
+)
+from rcmac.algorithms.registry import register_algorithm
+from rcmac.algorithms.updates import FusedSoftUpdate
+from rcmac.modules import (
+    CompetitorModel,
+    CompetitorPrior,
+    ConditionalActor,
+    RCMACPolicy,
+    TwinQCritic,
+)
+from rcmac.objectives import RCMACLoss
+from rcmac.objectives.rcmac import COMPETITOR_MODES, RHO_ACTIONS
+
+
+@dataclass
+class RCMACConfig(SoftLearnerConfig):
+    """RCMAC hyperparameters for one group (docs/algorithm.md; paper Table 1 where it has
+    them)."""
+
+    name: str = "rcmac"
+    beta: float = 1.0  # weight of log rho - log P in the target and J_rho
+    rho_action: str = "fresh"  # a_i in J_rho: a fresh pi sample, or the buffer's
+    competitor_mode: str = "paper"  # paper | adversarial (the opponents' slice of rho)
+    prior_window: int | None = 1024  # fit P on this many newest transitions (None: minibatch)
+    prior_weight_decay: float = 1e-4
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.prior_window is not None and self.prior_window < 1:
+            raise ValueError(f"prior_window={self.prior_window}: >= 1, or null for the minibatch")
+        for key, allowed in (("rho_action", RHO_ACTIONS),
+                             ("competitor_mode", COMPETITOR_MODES)):
+            if getattr(self, key) not in allowed:
+                raise ValueError(f"{key}={getattr(self, key)!r}: one of {', '.join(allowed)}")
+        if not self.prior_weight_decay >= 0:
+            raise ValueError(f"prior_weight_decay={self.prior_weight_decay}: must be >= 0")
+
+
+@register_algorithm
+class RCMAC(Algorithm):
+    """RCMAC for one group: conditional actor, competitor model, prior, twin critics."""
+
+    name = "rcmac"
+    config_class = RCMACConfig
+    extra_keys = ("predicted_other_action",)
+
+    def __init__(self, spec: GroupSpec, cfg: RCMACConfig, device):
+        super().__init__(spec, cfg, device)
+        net = network_kwargs(cfg)
+        o, a, oa, n = spec.observation_dim, spec.action_dim, spec.other_action_dim, spec.n_agents
+        actor = ConditionalActor(o, a, oa, n, **net).to(device)
+        competitor = CompetitorModel(o, oa, n, **net).to(device)
+        prior = CompetitorPrior(o, oa, n, **net).to(device)
+        critic = TwinQCritic(spec.state_dim, a, oa, n, **net).to(device)
+        self.loss = RCMACLoss(
+            actor, competitor, prior, critic, group=spec.group, gamma=cfg.gamma, beta=cfg.beta,
+            alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
+            target_entropy=cfg.target_entropy, rho_action=cfg.rho_action,
+            competitor_mode=cfg.competitor_mode, opponent_mask=spec.opponent_mask,
+            prior_in_forward=cfg.prior_window is None,
+        ).to(device)
+        self.target_updater = FusedSoftUpdate(self.loss, tau=cfg.tau)
+        self.policy = RCMACPolicy(actor, competitor, group=spec.group)
+        self.learns = not cfg.frozen
+        groups = {
+            "actor": self.loss.actor_network_params,
+            "competitor": self.loss.competitor_network_params,
+            "prior": self.loss.prior_network_params,
+            "qvalue": self.loss.qvalue_network_params,
+        }
+        if not cfg.fixed_alpha:
+            groups["alpha"] = [self.loss.log_alpha]
+        self.setup_optimizers(groups, lr=cfg.lr, weight_decay={"prior": cfg.prior_weight_decay})
+
+    @property
+    def needs_newest(self) -> bool:
+        """The prior is fitted on the newest ``prior_window`` transitions (docs/algorithm.md)."""
+        return self.cfg.prior_window is not None
+
+    def update(self, batch: TensorDictBase,
+               newest: NewestSampler | None = None) -> dict[str, float]:
+        out = dict(self.loss(batch, fused=True).items())  # one pi + Q pass for J_pi, J_rho
+        if newest is not None and self.cfg.prior_window is not None:
+            out["loss_prior"] = self.loss.prior_loss(  # J_P on the newest window
+                newest(self.cfg.prior_window, batch.shape[0]))
+        return self.gradient_step(out)
