@@ -1,4 +1,4 @@
-"""RCMAC on the differential "max of two quadratics" game (SPEC 6) over several seeds.
+"""RCMAC on the differential "max of two quadratics" game (docs/algorithm.md#differential-game) over several seeds.
 
 Writes ``bench/results/differential_game.json`` with, per seed, the final
 deterministic return, both agents' action means and rho's predictions, and the

@@ -1,4 +1,4 @@
-# rcmac-train: competitive training of both groups (SPEC 3.3).
+# rcmac-train: competitive training of both groups (docs/algorithm.md#competitive-training).
 # Compose with overrides, e.g.
 #   rcmac-train scenario=c algo=rcmac seed=3 train.episodes=200 env.num_envs=64 logger=csv
 defaults:

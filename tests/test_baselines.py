@@ -1,4 +1,4 @@
-"""MASAC and MADDPG (SPEC 3.2): built on torchrl's losses, centralised critics over both
+"""MASAC and MADDPG (docs/algorithm.md#baselines): built on torchrl's losses, centralised critics over both
 groups, per-group choice from the command line, and the next-action plumbing."""
 
 import json
@@ -13,7 +13,7 @@ from rcmac.cli import run_training
 from rcmac.training.replay import NextOtherAction, group_transitions
 from tests.test_training import compose_cfg
 
-SPEC = GroupSpec(group="hunters", n_agents=2, observation_dim=5, action_dim=3, state_dim=9,
+GROUP = GroupSpec(group="hunters", n_agents=2, observation_dim=5, action_dim=3, state_dim=9,
                  group_sizes={"hunters": 2, "evader": 1})
 
 
@@ -73,8 +73,8 @@ def test_groups_can_run_different_algorithms(tmp_path):
 
 @pytest.mark.parametrize("name", ["masac", "maddpg"])
 def test_critic_sees_the_opponents_actions(name):
-    algo = build_algorithm({"name": name, "num_cells": [16]}, SPEC, "cpu")
-    td = fake_batch(SPEC).get("hunters").clone()
+    algo = build_algorithm({"name": name, "num_cells": [16]}, GROUP, "cpu")
+    td = fake_batch(GROUP).get("hunters").clone()
     td = TensorDict({"hunters": td, "state": torch.randn(16, 9)}, [16])
     critic = algo.loss.qvalue_network if name == "masac" else algo.loss.value_network
     params = (algo.loss.qvalue_network_params[0] if name == "masac"
@@ -88,8 +88,8 @@ def test_critic_sees_the_opponents_actions(name):
 
 @pytest.mark.parametrize("name", ["masac", "maddpg"])
 def test_each_loss_moves_only_its_own_network(name):
-    algo = build_algorithm({"name": name, "num_cells": [16]}, SPEC, "cpu")
-    batch = fake_batch(SPEC)
+    algo = build_algorithm({"name": name, "num_cells": [16]}, GROUP, "cpu")
+    batch = fake_batch(GROUP)
     if name == "maddpg":
         batch.set(("next", "hunters", "other_action"),
                   algo.inference.mean_action(batch["next", "hunters", "observation"]))
@@ -109,15 +109,15 @@ def test_each_loss_moves_only_its_own_network(name):
 
 
 def test_maddpg_target_uses_the_approximate_policies():
-    algo = build_algorithm({"name": "maddpg", "num_cells": [16]}, SPEC, "cpu")
-    batch = fake_batch(SPEC)
+    algo = build_algorithm({"name": "maddpg", "num_cells": [16]}, GROUP, "cpu")
+    batch = fake_batch(GROUP)
     algo.update(batch)
     # the stored next actions were replaced by the approximate policies' means (before the step)
     used = batch["next", "hunters", "other_action"]
-    assert used.abs().max() < 1 and not torch.equal(used, fake_batch(SPEC)["next", "hunters",
+    assert used.abs().max() < 1 and not torch.equal(used, fake_batch(GROUP)["next", "hunters",
                                                                              "other_action"])
     with pytest.raises(ValueError, match="exploration_sigma"):
-        build_algorithm({"name": "maddpg", "exploration_sigma": -1.0}, SPEC, "cpu")
+        build_algorithm({"name": "maddpg", "exploration_sigma": -1.0}, GROUP, "cpu")
 
 
 def collector_like_batch(num_envs=2, T=3, start=0, done_at=()):

@@ -49,3 +49,60 @@ def test_typos_and_wrong_types_fail():
     with pytest.raises(ValueError, match="capture_rule"):
         make_env({**OmegaConf.to_container(OmegaConf.structured(EnvConfig)),
                   "game": {"capture_rule": "touch"}}, {"name": "A"})
+
+
+# ---- one source of defaults: every YAML default equals its dataclass default
+def _yaml(path):
+    data = OmegaConf.to_container(OmegaConf.load(path), resolve=False)
+    data.pop("defaults", None)
+    return data
+
+
+@pytest.mark.parametrize("name", ["rcmac", "masac", "maddpg", "scripted"])
+def test_agent_files_restate_their_dataclass_defaults(name):
+    from dataclasses import asdict
+
+    from rcmac.algorithms import algorithm_class
+
+    assert _yaml(CONF / "agent" / f"{name}.yaml") == asdict(algorithm_class(name).config_class())
+
+
+def test_train_file_restates_the_train_defaults():
+    from dataclasses import asdict
+
+    from rcmac.training.config import TrainConfig
+
+    assert _yaml(CONF / "train" / "default.yaml") == asdict(TrainConfig())
+
+
+@pytest.mark.parametrize("name", ["csv", "wandb"])
+def test_logger_files_change_only_the_backend(name):
+    from dataclasses import asdict
+
+    from rcmac.training.config import LoggerConfig
+
+    data, defaults = _yaml(CONF / "logger" / f"{name}.yaml"), asdict(LoggerConfig())
+    assert data.pop("backend") == name
+    assert {k: defaults[k] for k in data} == data
+
+
+@pytest.mark.parametrize("name", ["a", "b", "c", "random"])
+def test_scenario_files_restate_the_scenario_defaults_they_name(name):
+    from dataclasses import asdict
+
+    data, defaults = _yaml(CONF / "scenario" / f"{name}.yaml"), asdict(ScenarioConfig())
+    assert set(data) <= set(defaults)
+    restated = {k: v for k, v in data.items() if k not in ("name", "n_hunters",
+                                                          "hunter_starts")}
+    assert {k: defaults[k] for k in restated} == restated
+
+
+def test_eval_job_defaults_equal_the_training_eval_defaults():
+    from dataclasses import asdict
+
+    from rcmac.training.config import EvalConfig, EvalJobConfig
+
+    job, train = asdict(EvalJobConfig()), asdict(EvalConfig())
+    shared = set(job) & set(train)
+    assert shared >= {"episodes", "deterministic", "hunters", "evader", "seed"}
+    assert {k: job[k] for k in shared} == {k: train[k] for k in shared}

@@ -1,4 +1,4 @@
-"""The differential "max of two quadratics" game (SPEC 6) and a smoke run of its RCMAC loop."""
+"""The differential "max of two quadratics" game (docs/algorithm.md#differential-game) and a smoke run of its RCMAC loop."""
 
 from __future__ import annotations
 

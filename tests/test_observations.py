@@ -1,4 +1,4 @@
-"""Observation geometry against hand-computed values (paper eq. 22-23, SPEC 2.4)."""
+"""Observation geometry against hand-computed values (paper eq. 22-23, docs/game.md#observations)."""
 
 import math
 

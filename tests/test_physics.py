@@ -1,4 +1,4 @@
-"""The kinematic AUV model (paper eq. 20-22, SPEC 2.3) and the geometry helpers."""
+"""The kinematic AUV model (paper eq. 20-22, docs/game.md#vehicles) and the geometry helpers."""
 
 import math
 

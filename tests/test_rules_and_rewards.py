@@ -1,4 +1,4 @@
-"""Every outcome and every reward term on constructed states (SPEC 2.6, 2.7)."""
+"""Every outcome and every reward term on constructed states (docs/game.md#outcomes, #rewards)."""
 
 import math
 

@@ -1,6 +1,6 @@
 """Scripted policies, checked against the real env and an independent model of the rules.
 
-``ReferenceGame`` below is a plain python/numpy re-implementation of SPEC 2.3
+``ReferenceGame`` below is a plain python/numpy re-implementation of docs/game.md#vehicles
 (kinematics) and 2.6 (capture, collision, escape, timeout), written from the
 spec and used only here: the env's games are replayed in it (same actions,
 same start) and must give the same states and the same outcome at the same
@@ -31,7 +31,7 @@ from rcmac.policies import (
 )
 from rcmac.policies.scripted import direction_command, drop_into_wall, intercept_time
 
-# SPEC 2.5, copied from the table (not imported from the package)
+# docs/game.md#scenarios, copied from the table (not imported from the package)
 STARTS = {
     "A": [(200, 100, 80)],
     "B": [(200, 100, 80), (50, 200, 80), (100, 450, 60), (450, 450, 40)],
@@ -45,7 +45,7 @@ TARGET = (100.0, 502.0, 175.0)
 
 # ---------------------------------------------------------------- reference model
 class ReferenceGame:
-    """One game of SPEC 2.3/2.6 in plain python floats (float64), one vehicle at a time."""
+    """One game of docs/game.md#vehicles and #outcomes in plain python floats (float64), one vehicle at a time."""
 
     BOX = (500.0, 500.0, 200.0)
     SCALE = (0.5, 0.3, math.pi / 6)  # du_max, dw_max, dpsi_max
@@ -122,7 +122,7 @@ class ReferenceGame:
 
 
 def reference_start(scen):
-    """The SPEC 2.5 start state: hunters face the evader, the evader faces T, at rest."""
+    """The docs/game.md#scenarios start state: hunters face the evader, the evader faces T, at rest."""
     ex, ey, ez = EVADER_START
     eta = [[x, y, z, math.atan2(ey - y, ex - x), 0, 0, 0] for x, y, z in STARTS[scen]]
     eta.append([ex, ey, ez, math.atan2(TARGET[1] - ey, TARGET[0] - ex), 0, 0, 0])

@@ -1,4 +1,4 @@
-"""Slow: RCMAC reaches the differential game's global optimum (SPEC 6). `make test-slow`."""
+"""Slow: RCMAC reaches the differential game's global optimum (docs/algorithm.md#differential-game). `make test-slow`."""
 
 import pytest
 import torch

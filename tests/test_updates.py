@@ -7,12 +7,12 @@ from torchrl.objectives import SoftUpdate
 
 from rcmac.algorithms import FusedSoftUpdate, GroupSpec, build_algorithm, clip_grad_norms_
 
-SPEC = GroupSpec("hunters", 2, 5, 3, 7, {"hunters": 2, "evader": 1})
+GROUP = GroupSpec("hunters", 2, 5, 3, 7, {"hunters": 2, "evader": 1})
 
 
 def _algo(name, **cfg):
     torch.manual_seed(0)
-    algo = build_algorithm({"name": name, "num_cells": [8, 8], **cfg}, SPEC, "cpu")
+    algo = build_algorithm({"name": name, "num_cells": [8, 8], **cfg}, GROUP, "cpu")
     g = torch.Generator().manual_seed(1)
     for params in algo._param_groups.values():
         for p in params:

@@ -1,4 +1,4 @@
-# MADDPG for one group (SPEC 3.2): deterministic actors with Gaussian exploration noise,
+# MADDPG for one group (docs/algorithm.md#baselines): deterministic actors with Gaussian exploration noise,
 # centralised critics Q(s, a_i, a_-i), on torchrl's DDPGLoss; with the approximate policies
 # of the others (MADDPG Sec. 4.2) standing in for their next actions in the critic's target.
 name: maddpg

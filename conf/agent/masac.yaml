@@ -1,4 +1,4 @@
-# MASAC for one group (SPEC 3.2): SAC with centralised twin critics Q(s, a_i, a_-i), on
+# MASAC for one group (docs/algorithm.md#baselines): SAC with centralised twin critics Q(s, a_i, a_-i), on
 # torchrl's SACLoss; RCMAC without the competitor model and the prior (the ablation).
 name: masac
 lr: 3.0e-4

@@ -1,4 +1,4 @@
-# RCMAC for one group (SPEC 3.1). Table 1 of the paper: lr 3e-4, gamma 0.97.
+# RCMAC for one group (docs/algorithm.md#resolved). Table 1 of the paper: lr 3e-4, gamma 0.97.
 name: rcmac
 lr: 3.0e-4
 gamma: 0.97
@@ -14,6 +14,6 @@ activation: relu
 share_params: true     # one network per group (with an agent id) or one per agent
 grad_clip: 10.0         # gradient-norm limit of every network (null: none)
 grad_clip_per_network: {}  # per network, e.g. {actor: 1.0, qvalue: 10.0}
-prior_window: 1024     # fit the prior on the newest 1024 transitions (SPEC 3.1); null: the minibatch
+prior_window: 1024     # fit the prior on the newest 1024 transitions (docs/algorithm.md#resolved); null: the minibatch
 prior_weight_decay: 1.0e-4
 frozen: false

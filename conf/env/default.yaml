@@ -1,4 +1,4 @@
-# The batched game (SPEC section 2). Units: metres, seconds, radians.
+# The batched game (docs/game.md). Units: metres, seconds, radians.
 num_envs: 64          # games simulated at once
 device: cpu           # or cuda
 compile_step: false   # torch.compile the step's tensor maths (fast at large num_envs)

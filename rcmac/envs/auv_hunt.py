@@ -64,7 +64,7 @@ def _as_dataclass(cls, value, what: str):
 
 
 class AUVHuntEnv(EnvBase):
-    """Hunters chase one evader in a 3-D box (the paper's game, SPEC section 2).
+    """Hunters chase one evader in a 3-D box (the paper's game, docs/game.md).
 
     Args:
         scenario: ``"A"``, ``"B"``, ``"C"``, ``"random"`` or a :class:`Scenario`.
@@ -217,7 +217,7 @@ class AUVHuntEnv(EnvBase):
 
     # ------------------------------------------------------------------ reset
     def _initial_eta(self, n: int) -> torch.Tensor:
-        """``[7, nh+1, n]`` fresh starting states of the scenario (SPEC 2.5)."""
+        """``[7, nh+1, n]`` fresh starting states of the scenario (docs/game.md#scenarios)."""
         dev, f, nh, g = self.device, self._eta.dtype, self.n_hunters, self._generator
         scen = self.scenario
         box = torch.tensor(self._box, device=dev, dtype=f)
@@ -264,7 +264,7 @@ class AUVHuntEnv(EnvBase):
         return mask.reshape(self.num_envs)
 
     def _given_eta(self, tensordict: TensorDictBase) -> torch.Tensor:
-        """The state to start from with ``set_state=True``, validated (SPEC 2.1)."""
+        """The state to start from with ``set_state=True``, validated (docs/game.md#scenarios)."""
         parts = []
         for g, n in self.group_sizes.items():
             eta = tensordict.get((g, "eta"), None)
@@ -378,7 +378,7 @@ class AUVHuntEnv(EnvBase):
             ring_radius=game.capture_ring_radius, contact_radius=game.capture_contact_radius,
         )
         if game.capture_rule == "contact" or nh == 1:
-            captured = contact_ok  # with one hunter only contact applies (SPEC 2.6)
+            captured = contact_ok  # with one hunter only contact applies (docs/game.md#outcomes)
         else:
             captured = centroid_ok & ring_ok & contact_ok
         collided = hunter_collisions(p0[:, :nh], p1[:, :nh], game.collision_radius, self._pairs)

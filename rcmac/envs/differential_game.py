@@ -1,4 +1,4 @@
-"""ROMMEO's differential "max of two quadratics" game as a batched TorchRL env (SPEC 6).
+"""ROMMEO's differential "max of two quadratics" game as a batched TorchRL env (docs/algorithm.md#differential-game).
 
 Two agents in one group (``"agents"``, shape ``[num_envs, 2]``) play one step from a
 constant observation. Actions ``a`` in [-1, 1] are scaled by ``action_scale`` (10) and both

@@ -1,4 +1,4 @@
-"""What every agent sees (paper eq. 22-23, SPEC 2.4), as pure tensor functions.
+"""What every agent sees (paper eq. 22-23, docs/game.md#observations), as pure tensor functions.
 
 Layout of one agent's observation (fixed; documented in ``docs/game.md``):
 

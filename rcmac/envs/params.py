@@ -1,4 +1,4 @@
-"""Physical and rule parameters of the game, with their units (SPEC 2.2-2.7).
+"""Physical and rule parameters of the game, with their units (docs/game.md).
 
 These dataclasses are plain data; the Hydra schema in ``conf/`` mirrors them.
 """
@@ -79,7 +79,7 @@ class GameParams:
 
 @dataclass
 class RewardParams:
-    """Thresholds and weights of the reward terms (paper eq. 24-30, SPEC 2.7).
+    """Thresholds and weights of the reward terms (paper eq. 24-30, docs/game.md#rewards).
 
     ``hunter_terms`` / ``evader_terms`` map a registered term name (or an import
     path ``"package.module:function"``) to its weight; drop a name to remove the

@@ -36,7 +36,7 @@ def kinematics_step(
     dt: float,
     box: tuple[float, float, float],
 ) -> torch.Tensor:
-    """Advance every vehicle by one step (paper eq. 20-21, SPEC 2.3).
+    """Advance every vehicle by one step (paper eq. 20-21, docs/game.md#vehicles).
 
     Args:
         eta: ``[7, *shape]`` current states.
@@ -60,7 +60,7 @@ def kinematics_step(
     u = torch.minimum(torch.clamp_min(eta[U] + du, 0.0), torch.as_tensor(v_max, dtype=eta.dtype,
                                                                          device=eta.device))
     w = (eta[W] + dw).clamp(-w_max, w_max)
-    # total speed limit: scale (u, w) back onto the v_max sphere (SPEC 2.3)
+    # total speed limit: scale (u, w) back onto the v_max sphere (docs/game.md#vehicles)
     speed = torch.sqrt(u * u + w * w)
     shrink = torch.clamp_max(v_max / speed.clamp_min(1e-12), 1.0)
     u = u * shrink

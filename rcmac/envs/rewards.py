@@ -1,4 +1,4 @@
-"""Rewards built from named, configurable terms (paper eq. 24-30, SPEC 2.7).
+"""Rewards built from named, configurable terms (paper eq. 24-30, docs/game.md#rewards).
 
 A term is a function of a :class:`RewardContext` returning ``[n_hunters, B]``
 for a hunter term or ``[B]`` for an evader term (``B`` games; the geometry is

@@ -1,4 +1,4 @@
-"""Capture, collision, escape and timeout (paper Sec. 3.2, 3.3.3; SPEC 2.6).
+"""Capture, collision, escape and timeout (paper Sec. 3.2, 3.3.3; docs/game.md#outcomes).
 
 Pure tensor functions on batched positions. The outcome of a step is decided
 in a fixed priority: captured > collision > escaped > timeout.
@@ -94,7 +94,7 @@ def capture_flags(
     3. contact: some hunter's closest approach during the step < contact_radius.
     """
     centroid_ok = geo.centroid_dist < centroid_radius
-    ring_ok = (geo.dist <= ring_radius).all(0)  # "within" is inclusive (SPEC 2.7)
+    ring_ok = (geo.dist <= ring_radius).all(0)  # "within" is inclusive (docs/game.md#rewards)
     contact_ok = (geo.contact_dist < contact_radius).any(0)
     return centroid_ok, ring_ok, contact_ok
 

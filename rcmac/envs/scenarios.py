@@ -1,4 +1,4 @@
-"""The paper's scenarios (Sec. 4.2, SPEC 2.5) and a generic random one.
+"""The paper's scenarios (Sec. 4.2, docs/game.md#scenarios) and a generic random one.
 
 A :class:`Scenario` is data: how many hunters, where every vehicle starts, and
 each side's speed limit. :func:`get_scenario` builds one by name.

@@ -1,4 +1,4 @@
-"""Episode bookkeeping and the summary numbers of the paper's Sec. 4 (SPEC 4).
+"""Episode bookkeeping and the summary numbers of the paper's Sec. 4 (docs/training.md#test-episodes).
 
 :class:`EpisodeTracker` follows every game of a batched env through collected
 batches (``[num_envs, T]`` tensordicts, with partial resets) and records each

@@ -1,4 +1,4 @@
-"""Results across seeds: mean with a 95% confidence interval (SPEC 4), from ``scipy.stats``.
+"""Results across seeds: mean with a 95% confidence interval (docs/training.md#test-episodes), from ``scipy.stats``.
 
 Across ``n`` seeds the interval is Student's t interval of the mean,
 ``mean +- t_{0.975, n-1} * s / sqrt(n)``: with the 3-5 seeds a training study affords, a

@@ -1,4 +1,4 @@
-"""Networks of the baselines (SPEC 3.2): MASAC's Gaussian actor, MADDPG's deterministic actor
+"""Networks of the baselines (docs/algorithm.md#baselines): MASAC's Gaussian actor, MADDPG's deterministic actor
 and exploration, and the centralised critic both use.
 
 All work on a whole group at once (``[*B, n_agents, dim]``), on the same

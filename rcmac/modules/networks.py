@@ -1,4 +1,4 @@
-"""RCMAC's networks for one group of agents (paper Sec. 2.4, Algorithm 1; SPEC 3.1).
+"""RCMAC's networks for one group of agents (paper Sec. 2.4, Algorithm 1; docs/algorithm.md#resolved).
 
 * :class:`ConditionalActor` ``pi_theta(a_i | o_i, a_-i)``: tanh-Gaussian over agent i's action.
 * :class:`CompetitorModel` ``rho_phi(a_-i | o_i)``: tanh-Gaussian over the joint action of

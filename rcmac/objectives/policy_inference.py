@@ -1,4 +1,4 @@
-"""MADDPG's inference of the other agents' policies (Lowe et al. 2017, Sec. 4.2; SPEC 3.2).
+"""MADDPG's inference of the other agents' policies (Lowe et al. 2017, Sec. 4.2; docs/algorithm.md#baselines).
 
 Agent i keeps an approximate policy of everyone else, fitted to their actual actions by
 log-likelihood with an entropy regulariser,

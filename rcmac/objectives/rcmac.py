@@ -1,4 +1,4 @@
-"""RCMAC: the Regularized Competitor Model with maximum-entropy actor-critic (SPEC 3.1).
+"""RCMAC: the Regularized Competitor Model with maximum-entropy actor-critic (docs/algorithm.md#resolved).
 
 Paper: "Multi-AUV Hunting Strategy Based on Regularized Competitor Model in Deep
 Reinforcement Learning", Sec. 2.3-2.4, eq. (11)-(19), Algorithm 1; it extends ROMMEO-AC.
@@ -101,7 +101,7 @@ class RCMACLoss(LossModule):
             + \alpha\log\pi(a_i|o_i,\hat a_{-i})\big]                                 &(16)\\
         J_P &= -\mathbb{E}_D\big[\log P(a_{-i}|o_i)\big]                     &\text{(Alg. 1)}
 
-    Resolved as SPEC 3.1 says: ``alpha`` weighs only pi's log-probability; the rho/P
+    Resolved as docs/algorithm.md#resolved says: ``alpha`` weighs only pi's log-probability; the rho/P
     log-ratio has coefficient ``beta`` (1 in the paper); the target uses the current pi,
     rho and P (only the critics have target copies); the online critic term uses the
     buffer actions :math:`(a_i, a_{-i})`. In :math:`J_\rho`, :math:`a_i` is a fresh
@@ -180,7 +180,7 @@ class RCMACLoss(LossModule):
             :class:`torchrl.objectives.SoftUpdate`). Default ``True``.
         prior_in_forward (bool): compute ``loss_prior`` in :meth:`forward` on the same batch.
             Set ``False`` to fit the prior on a separate window of recent transitions by
-            calling :meth:`prior_loss` on that batch (SPEC 3.1). Default ``True``.
+            calling :meth:`prior_loss` on that batch (docs/algorithm.md#resolved). Default ``True``.
         reduction ("mean" | "sum"): over batch and agents. Default ``"mean"``.
 
     Returns (``forward``): a TensorDict with ``loss_qvalue``, ``loss_actor``,

@@ -1,4 +1,4 @@
-"""Policies that are not learned: scripted hunters and evaders (SPEC 3.3)."""
+"""Policies that are not learned: scripted hunters and evaders (docs/algorithm.md#competitive-training)."""
 
 from rcmac.policies.scripted import (
     EVADER_POLICIES,

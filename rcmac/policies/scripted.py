@@ -1,7 +1,7 @@
 """Scripted (hand-written) policies for the hunting game, usable as TorchRL policies.
 
 Every policy reads the physical states ``("hunters", "eta")`` ``[..., n_h, 7]`` and
-``("evader", "eta")`` ``[..., 1, 7]`` (eta = x, y, z, psi, u, w, r, SPEC 2.3) from the
+``("evader", "eta")`` ``[..., 1, 7]`` (eta = x, y, z, psi, u, w, r, docs/game.md#vehicles) from the
 tensordict and writes its own group's ``(group, "action")`` in ``[-1, 1]^3``.
 Everything is batched over games and agents (no Python loop), so the policies
 run inside ``env.rollout(max_steps, policy)`` and ``torchrl.collectors.Collector``.
@@ -10,7 +10,7 @@ All of them share one piece, :func:`steer`: turn a desired 3-D direction and
 speed into the per-step increments ``(du, dw, dpsi)`` allowed by the vehicle
 model (paper eq. 20-22), see :class:`VehicleLimits`.
 
-Walls: the box's walls are hard (positions are clamped, SPEC 2.3). The policies
+Walls: the box's walls are hard (positions are clamped, docs/game.md#vehicles). The policies
 account for it by clamping predicted aim points into the box, by ignoring the
 part of the evader's estimated velocity that pushes into a wall it touches
 (that part does not move it), and, for the potential-field evader, by dropping
@@ -58,7 +58,7 @@ _EPS = 1e-9
 # ---------------------------------------------------------------- steering
 @dataclass(frozen=True)
 class VehicleLimits:
-    """What one vehicle can do per step (SPEC 2.3); defaults are the paper's.
+    """What one vehicle can do per step (docs/game.md#vehicles); defaults are the paper's.
 
     Attributes:
         v_max: top total speed sqrt(u^2 + w^2) (m/s).
@@ -270,7 +270,7 @@ class StraightToTargetEvader(EvaderPolicy):
     """The evader flies at full speed straight at the escape target T.
 
     It turns towards T's bearing and climbs or dives towards T's depth,
-    ignoring the hunters (the scripted evader of SPEC 3.3).
+    ignoring the hunters (the scripted evader of docs/algorithm.md#competitive-training).
 
     Args:
         limits: the evader's :class:`VehicleLimits` (default v_max = 2.5 m/s).
@@ -333,7 +333,7 @@ class PotentialFieldEvader(EvaderPolicy):
 class HunterPolicy(ScriptedPolicy):
     """Hunters that head for aim points while keeping apart from each other.
 
-    Two hunters closer than ``collision_radius`` (1 m) end the game (SPEC 2.6),
+    Two hunters closer than ``collision_radius`` (1 m) end the game (docs/game.md#outcomes),
     and hunters aiming at the same evader converge on each other. So each
     hunter's unit direction to its aim point gets a separation push from every
     other hunter j: with ``m_ij`` the separation vector of the pair at its

@@ -1,4 +1,4 @@
-"""A minimal RCMAC training loop on the differential game (SPEC 6): replay, Adam, SoftUpdate.
+"""A minimal RCMAC training loop on the differential game (docs/algorithm.md#differential-game): replay, Adam, SoftUpdate.
 
 The settings follow ROMMEO's reference run of this game: iterations of 25 one-step games,
 one gradient step per game on a minibatch of 512, learning rate 1e-2, two hidden layers of
