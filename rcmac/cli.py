@@ -63,6 +63,7 @@ def run_training(cfg: DictConfig) -> dict:
     """
     from rcmac.evaluation.curves import plot_training_curves
     from rcmac.evaluation.evaluate import evaluate_against_scripted, evaluate_algorithms
+    from rcmac.evaluation.panel import panel_rows
     from rcmac.training.config import ConfigError, validate_config
     from rcmac.training.trainer import Trainer
 
@@ -89,11 +90,15 @@ def run_training(cfg: DictConfig) -> dict:
     summary = evaluate_algorithms(
         cfg, trainer.algos, episodes=e.episodes, deterministic=e.deterministic,
         hunters=e.hunters, evader=e.evader, trajectories=e.trajectories, seed=e.seed,
-        device=cfg.device, out_dir=run / "eval", figures_dir=run / "figures")
+        device=cfg.device, out_dir=run / "eval", figures_dir=run / "figures",
+        start_jitter=e.start_jitter)
     if e.scripted_opponents:
         summary["vs_scripted"] = evaluate_against_scripted(
             cfg, trainer.algos, episodes=e.scripted_episodes, seed=e.seed, device=cfg.device,
-            deterministic=e.deterministic, out_dir=run / "eval_vs_scripted")
+            deterministic=e.deterministic, out_dir=run / "eval_vs_scripted",
+            start_jitter=e.start_jitter)
+    if e.panel:
+        summary["panel"] = final_panel(cfg, trainer, run)
     summary["first_capture_episode_training"] = train_summary.get("first_capture_episode")
     summary["training_wall_time_s"] = train_summary["wall_time_s"]
     summary["training_episodes"] = train_summary["episodes"]
@@ -110,11 +115,42 @@ def run_training(cfg: DictConfig) -> dict:
           f"{train_summary['updates_per_s']:.1f} update rounds/s; collection "
           f"{train_summary['collect_s']:.0f} s, updates {train_summary['update_s']:.0f} s, "
           f"other {train_summary['other_s']:.0f} s ({train_summary['other_share']:.1%})")
+    for which, results in summary.get("panel", {}).items():
+        print(f"  against the scripted panel ({which}.pt, {e.scripted_episodes} games per cell, "
+              "95% Wilson intervals):")
+        print("\n".join(f"    {row}" for row in panel_rows(results)))
     if cfg.train.stop_capture_rate is not None:
         reached = train_summary["time_to_capture_rate_s"]
         print(f"  capture rate {cfg.train.stop_capture_rate:.0%} in training: "
               + (f"reached after {reached:.0f} s" if reached is not None else "not reached"))
     return summary
+
+
+def final_panel(cfg: DictConfig, trainer, run: Path) -> dict:
+    """The fixed-opponent panel for the final policies and, if the run kept one, for
+    ``checkpoints/best.pt`` (the best panel score during training); ``eval/panel.json``."""
+    from omegaconf import OmegaConf
+
+    from rcmac.algorithms import build_algorithms
+    from rcmac.checkpoint import load_checkpoint
+    from rcmac.evaluation.panel import play_panel
+
+    e = cfg.eval
+    kw = dict(episodes=int(e.scripted_episodes), seed=int(e.seed), device=str(cfg.device),
+              deterministic=bool(e.deterministic))
+    out = {"final": play_panel(cfg.env, cfg.scenario, trainer.algos, **kw)}
+    best = run / "checkpoints" / "best.pt"
+    if best.exists():
+        state = load_checkpoint(best, map_location=cfg.device)
+        algos = build_algorithms(OmegaConf.to_container(cfg.algo, resolve=True), trainer.env,
+                                 cfg.device, warm_start=False)
+        for g, a in algos.items():
+            a.load_state_dict(state["algorithms"][g])
+        out["best"] = play_panel(cfg.env, cfg.scenario, algos, **kw)
+        out["best"]["at"] = {k: state["counters"][k] for k in ("frames", "episodes")}
+    (run / "eval").mkdir(parents=True, exist_ok=True)
+    (run / "eval" / "panel.json").write_text(json.dumps(out, indent=2))
+    return out
 
 
 def _fail(message: str, code: int) -> None:

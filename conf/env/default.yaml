@@ -17,6 +17,8 @@ game:
   capture_ring_radius: 10.0         # criterion 2 (m)
   capture_contact_radius: 1.0       # criterion 3, closest approach (m)
   collision_radius: 1.0             # hunter-hunter collision (m)
+  observe_velocity: false           # observations also hold the others' relative velocity
+  near_field_radius: null           # ... and min(d, R) / R to each other agent (m)
 reward:
   encircle_radius: 10.0
   encircle_reward: 1.0
@@ -32,5 +34,19 @@ reward:
   finish_fail: -100.0
   evading_closer: 2.0
   evading_farther: -1.0
+  # outcome and potential-based terms (docs/game.md#shaped-rewards); used by +preset=hunt
+  shaping_gamma: 0.99               # gamma of F = gamma Phi(s') - Phi(s): the learners' own
+  closing_gain: 1.0                 # hunters: Phi = -gain * D / closing_scale
+  closing_scale: 10.0               # metres per unit of potential
+  closing_own: 1.0                  # D = own d_i + centroid |c - e| + farthest max_j d_j
+  closing_centroid: 0.0
+  closing_farthest: 0.0
+  escaping_gain: 1.0                # evader: Phi = -gain * |e - T| / closing_scale
+  separation_radius: 3.0            # separation term: another hunter this close (m)
+  separation_penalty: -1.0
+  evader_captured: -100.0           # the evader's outcome term
+  evader_escaped: 100.0
+  evader_timeout: 50.0
+  evader_collision: 100.0
   hunter_terms: {encircle: 1.0, holding: 1.0, hunting: 1.0, finish: 1.0}
   evader_terms: {evading: 1.0, opposed: 1.0}

@@ -157,6 +157,7 @@ class AUVHuntEnv(EnvBase):
         self._observer = Observer(
             nh, box=self._box, target=tuple(game.target), v_max=self._v_max,
             w_max=game.w_max, r_max=game.dpsi_max / game.dt, max_steps=game.max_steps,
+            observe_velocity=game.observe_velocity, near_field_radius=game.near_field_radius,
         )
         self._generator = torch.Generator(device=dev)
         self._generator.seed()
@@ -174,7 +175,8 @@ class AUVHuntEnv(EnvBase):
     def _make_specs(self) -> None:
         B, nh, dev = self.num_envs, self.n_hunters, self.device
         sizes = self.group_sizes
-        obs_dims = {HUNTERS: hunter_obs_dim(nh), EVADER: evader_obs_dim(nh)}
+        per = self._observer.per_other
+        obs_dims = {HUNTERS: hunter_obs_dim(nh, per), EVADER: evader_obs_dim(nh, per)}
         obs, act, rew, done = {}, {}, {}, {}
         for g, n in sizes.items():
             shape = (B, n)

@@ -6,6 +6,11 @@ Layout of one agent's observation (fixed; documented in ``docs/game.md``):
 * for every other agent j, 4 features ``sin phi_ij, cos phi_ij, d_p_ij/L, d_z_ij/Z`` with
   ``L = max(X, Y)``. A hunter's others are the other hunters in index order, then the
   evader; the evader's others are the hunters in index order;
+* with ``observe_velocity``, for every other agent j in the same order, 3 more: its
+  velocity relative to i, ``(v_j - v_i) / v_scale`` in world axes (``v_scale`` the fastest
+  vehicle's v_max): what leading a moving target needs;
+* with ``near_field_radius`` R, for every other agent j, 1 more: ``min(d_ij, R) / R``, so
+  that distances of a few metres (contact is 1 m) are not lost in ``d / 500 m``;
 * the evader only: the same 4 features towards the target T;
 * last, the fraction of the episode's time already used, ``t / max_steps``.
 
@@ -23,12 +28,17 @@ OWN_DIM = 8
 REL_DIM = 4
 
 
-def hunter_obs_dim(n_hunters: int) -> int:
-    return OWN_DIM + REL_DIM * n_hunters + 1
+def per_other_dim(observe_velocity: bool = False, near_field: bool = False) -> int:
+    """Features per other agent: 4, plus 3 with the relative velocity, plus 1 near field."""
+    return REL_DIM + 3 * bool(observe_velocity) + bool(near_field)
 
 
-def evader_obs_dim(n_hunters: int) -> int:
-    return OWN_DIM + REL_DIM * n_hunters + REL_DIM + 1
+def hunter_obs_dim(n_hunters: int, per_other: int = REL_DIM) -> int:
+    return OWN_DIM + per_other * n_hunters + 1
+
+
+def evader_obs_dim(n_hunters: int, per_other: int = REL_DIM) -> int:
+    return OWN_DIM + per_other * n_hunters + REL_DIM + 1
 
 
 def state_dim(n_hunters: int) -> int:
@@ -60,8 +70,14 @@ class Observer:
         w_max: float,
         r_max: float,
         max_steps: int,
+        observe_velocity: bool = False,
+        near_field_radius: float | None = None,
     ):
         self.n_hunters = n_hunters
+        self.observe_velocity = bool(observe_velocity)
+        self.near_field_radius = None if near_field_radius is None else float(near_field_radius)
+        self.per_other = per_other_dim(self.observe_velocity, self.near_field_radius is not None)
+        self.inv_v_scale = 1.0 / float(v_max.max())
         n = n_hunters + 1
         device = v_max.device
         self.others = others_index(n, device).flatten()  # [n * (n-1)]
@@ -113,7 +129,19 @@ class Observer:
         others = pos.index_select(1, self.others).view(3, n, n - 1, B)
         d = others - pos.unsqueeze(2)  # [3, n, n-1, B]: vector i -> j
         rel = self.relative_features(d[0], d[1], d[2])  # [4, n, n-1, B]
-        rel = rel.permute(2, 0, 1, 3).reshape(4 * (n - 1), n, B)  # (j, feature) major
+        extra = []
+        if self.observe_velocity:
+            psi, u = eta[PSI], eta[U]
+            vel = torch.stack((u * torch.cos(psi), u * torch.sin(psi), eta[W]))  # [3, n, B]
+            v_other = vel.index_select(1, self.others).view(3, n, n - 1, B)
+            extra.append((v_other - vel.unsqueeze(2)) * self.inv_v_scale)
+        if self.near_field_radius is not None:
+            dist = torch.linalg.vector_norm(d, dim=0, keepdim=True)
+            extra.append(dist.clamp(max=self.near_field_radius) / self.near_field_radius)
+        if extra:
+            rel = torch.cat((rel, *extra), dim=0)
+        per = rel.shape[0]
+        rel = rel.permute(2, 0, 1, 3).reshape(per * (n - 1), n, B)  # (j, feature) major
         t_frac = (steps.to(eta.dtype) / self.max_steps).unsqueeze(0)  # [1, B]
 
         hunter_obs = torch.cat(

@@ -28,6 +28,8 @@ class GameParams:
         capture_ring_radius: criterion 2, every hunter within this of the evader (m).
         capture_contact_radius: criterion 3, closest approach of some hunter < this (m).
         collision_radius: two hunters closer than this (closest approach) collide (m).
+        observe_velocity: every agent also sees the others' velocities relative to its own.
+        near_field_radius: every agent also sees ``min(d, R) / R`` to each other (m), or None.
     """
 
     box: tuple[float, float, float] = (500.0, 500.0, 200.0)
@@ -44,6 +46,8 @@ class GameParams:
     capture_ring_radius: float = 10.0
     capture_contact_radius: float = 1.0
     collision_radius: float = 1.0
+    observe_velocity: bool = False
+    near_field_radius: float | None = None
 
     def __post_init__(self) -> None:
         self.box = tuple(float(b) for b in self.box)
@@ -56,6 +60,8 @@ class GameParams:
                      "capture_contact_radius"):
             if not getattr(self, name) > 0:
                 problems.append(f"{name}={getattr(self, name)}: must be > 0")
+        if self.near_field_radius is not None and not self.near_field_radius > 0:
+            problems.append(f"near_field_radius={self.near_field_radius}: > 0 (m), or null")
         if self.collision_radius < 0:
             problems.append(f"collision_radius={self.collision_radius}: must be >= 0")
         if int(self.max_steps) < 1:
@@ -100,6 +106,20 @@ class RewardParams:
     finish_fail: float = -100.0
     evading_closer: float = 2.0
     evading_farther: float = -1.0
+    # --- outcome and potential-based terms (docs/game.md#shaped-rewards), off by default
+    shaping_gamma: float = 0.99  # gamma of F = gamma Phi(s') - Phi(s): use the learners' own
+    closing_gain: float = 1.0  # hunters' Phi = -gain * D / closing_scale
+    closing_scale: float = 10.0  # metres per unit of potential
+    closing_own: float = 1.0  # D = own * d_i + centroid * |c - e| + farthest * max_j d_j
+    closing_centroid: float = 0.0
+    closing_farthest: float = 0.0
+    escaping_gain: float = 1.0  # the evader's Phi = -gain * |e - T| / closing_scale
+    separation_radius: float = 3.0  # separation: penalty while another hunter is this close (m)
+    separation_penalty: float = -1.0
+    evader_captured: float = -100.0  # the evader's outcome term
+    evader_escaped: float = 100.0
+    evader_timeout: float = 50.0
+    evader_collision: float = 100.0
     hunter_terms: dict[str, float] = field(
         default_factory=lambda: {"encircle": 1.0, "holding": 1.0, "hunting": 1.0, "finish": 1.0}
     )
@@ -114,3 +134,9 @@ class RewardParams:
             )
         if self.detect_radius <= 0:
             raise ValueError(f"reward: detect_radius={self.detect_radius} must be > 0")
+        if not 0 < self.shaping_gamma <= 1:
+            raise ValueError(f"reward: shaping_gamma={self.shaping_gamma} must be in (0, 1]")
+        if not self.closing_scale > 0:
+            raise ValueError(f"reward: closing_scale={self.closing_scale} must be > 0")
+        if not self.separation_radius >= 0:
+            raise ValueError(f"reward: separation_radius={self.separation_radius} must be >= 0")

@@ -128,6 +128,54 @@ def r_finish(ctx: RewardContext) -> torch.Tensor:
     return val.to(ctx.geo.dist.dtype).expand_as(ctx.geo.dist)
 
 
+# --- potential-based shaping (Ng, Harada & Russell 1999) -----------------------------
+def potential_difference(phi_prev: torch.Tensor, phi: torch.Tensor, outcome: torch.Tensor,
+                         gamma: float) -> torch.Tensor:
+    """``F = gamma Phi(s') - Phi(s)``, with ``Phi = 0`` at every terminal state (any outcome
+    but RUNNING; timeouts are terminal here). Over a game the discounted sum of F
+    telescopes to ``-Phi(s_0)``, whatever the players do: the shaping changes no optimal
+    policy and no equilibrium (Devlin & Kudenko 2011), only how fast they are found."""
+    running = outcome == int(Outcome.RUNNING)
+    return gamma * torch.where(running, phi, 0.0) - phi_prev
+
+
+def team_distance(dist: torch.Tensor, centroid_dist: torch.Tensor, p: RewardParams):
+    """``D = own d_i + centroid |c - e| + farthest max_j d_j`` per hunter, ``[n, B]``: with
+    the centroid and farthest weights it pulls the team towards the capture rule's
+    centroid and ring criteria (docs/game.md#outcomes)."""
+    out = p.closing_own * dist
+    if p.closing_centroid:
+        out = out + p.closing_centroid * centroid_dist
+    if p.closing_farthest:
+        out = out + p.closing_farthest * dist.amax(0)
+    return out
+
+
+@hunter_term("closing")
+def r_closing(ctx: RewardContext) -> torch.Tensor:
+    """Potential-based closing: ``Phi_h = -gain * D / scale`` (:func:`team_distance`)."""
+    p, g = ctx.params, ctx.geo
+    k = p.closing_gain / p.closing_scale
+    phi_prev = -k * team_distance(g.dist_prev, g.centroid_dist_prev, p)
+    phi = -k * team_distance(g.dist, g.centroid_dist, p)
+    return potential_difference(phi_prev, phi, ctx.outcome, p.shaping_gamma)
+
+
+@hunter_term("separation")
+def r_separation(ctx: RewardContext) -> torch.Tensor:
+    """``separation_penalty`` while another hunter is within ``separation_radius`` (a
+    collision at 1 m ends the game; 0 with a single hunter)."""
+    p = ctx.params
+    pos = ctx.geo.hunter_pos
+    n = pos.shape[1]
+    if n < 2:
+        return torch.zeros(pos.shape[1:], dtype=pos.dtype, device=pos.device)
+    d = distance(pos.unsqueeze(2), pos.unsqueeze(1))  # [n, n, B]
+    eye = torch.eye(n, dtype=torch.bool, device=pos.device).unsqueeze(-1)
+    near = d.masked_fill(eye, float("inf")).amin(1) < p.separation_radius
+    return near.to(pos.dtype) * p.separation_penalty
+
+
 # --- evader --------------------------------------------------------------------------
 
 
@@ -137,6 +185,24 @@ def r_evading(ctx: RewardContext) -> torch.Tensor:
     p, g = ctx.params, ctx.geo
     closer = g.target_dist < g.target_dist_prev
     return torch.where(closer, p.evading_closer, p.evading_farther).to(g.target_dist.dtype)
+
+
+@evader_term("escaping")
+def r_escaping(ctx: RewardContext) -> torch.Tensor:
+    """Potential-based approach to T: ``Phi_e = -gain * |e - T| / scale``."""
+    p, g = ctx.params, ctx.geo
+    k = p.escaping_gain / p.closing_scale
+    return potential_difference(-k * g.target_dist_prev, -k * g.target_dist, ctx.outcome,
+                                p.shaping_gamma)
+
+
+@evader_term("outcome")
+def r_outcome(ctx: RewardContext) -> torch.Tensor:
+    """The evader's own outcome reward: captured, escaped, timeout, hunters collided."""
+    p, o = ctx.params, ctx.outcome
+    table = torch.tensor([0.0, p.evader_captured, p.evader_collision, p.evader_escaped,
+                          p.evader_timeout], dtype=ctx.geo.target_dist.dtype, device=o.device)
+    return table[o]
 
 
 @evader_term("opposed")

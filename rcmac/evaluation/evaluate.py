@@ -17,7 +17,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from rcmac.algorithms import build_algorithms
 from rcmac.checkpoint import load_checkpoint, run_dir_of
-from rcmac.envs.config import make_env
+from rcmac.envs.config import make_env, to_plain
 from rcmac.envs.groups import EVADER, GROUPS, HUNTERS
 from rcmac.envs.rules import Outcome
 from rcmac.evaluation.metrics import Episode, summarize, wilson_interval
@@ -118,11 +118,13 @@ def evaluation_policy(env, algos: dict, hunters: str | None = None, evader: str 
 def evaluate_algorithms(cfg, algos: dict, *, episodes: int, deterministic: bool = False,
                         hunters: str | None = None, evader: str | None = None,
                         trajectories: int = 4, seed: int = 12345, device: str = "cpu",
-                        out_dir: Path, figures_dir: Path | None = None) -> dict:
-    """Play ``episodes`` test games with the given group algorithms and write the results."""
+                        out_dir: Path, figures_dir: Path | None = None,
+                        start_jitter: float | None = None) -> dict:
+    """Play ``episodes`` test games with the given group algorithms and write the results
+    (``start_jitter``: of the test games, m; None: the scenario's own)."""
     torch.manual_seed(seed)
-    env = make_env(cfg.env, cfg.scenario, seed=seed, num_envs=int(episodes), device=device,
-                   compile_step=False)
+    env = make_env(cfg.env, with_start_jitter(cfg.scenario, start_jitter), seed=seed,
+                   num_envs=int(episodes), device=device, compile_step=False)
     policy = evaluation_policy(env, algos, hunters, evader)
     eps, trajs = play_test_episodes(env, policy, deterministic=deterministic, record=trajectories)
     opponents = {HUNTERS: hunters or algos[HUNTERS].name, EVADER: evader or algos[EVADER].name}
@@ -131,9 +133,17 @@ def evaluate_algorithms(cfg, algos: dict, *, episodes: int, deterministic: bool 
         "seed": seed})
 
 
+def with_start_jitter(scenario, start_jitter: float | None):
+    """The scenario config with its start jitter replaced (None: unchanged)."""
+    if start_jitter is None:
+        return scenario
+    return {**to_plain(scenario), "start_jitter": float(start_jitter)}
+
+
 def evaluate_against_scripted(cfg, algos: dict, *, episodes: int, out_dir: Path,
                               seed: int = 12345, device: str = "cpu",
-                              deterministic: bool = False) -> dict:
+                              deterministic: bool = False,
+                              start_jitter: float | None = None) -> dict:
     """Each learned group against every scripted opponent (docs/baselines.md).
 
     Writes ``out_dir/<group>_vs_<policy>/summary.json``; returns ``{"<group>_vs_<policy>":
@@ -148,7 +158,8 @@ def evaluate_against_scripted(cfg, algos: dict, *, episodes: int, out_dir: Path,
             tag = f"{group}_vs_{name}"
             s = evaluate_algorithms(cfg, algos, episodes=episodes, seed=seed, device=device,
                                     deterministic=deterministic, trajectories=0,
-                                    out_dir=Path(out_dir) / tag, **{other: name})
+                                    out_dir=Path(out_dir) / tag, start_jitter=start_jitter,
+                                    **{other: name})
             results[tag] = {k: s[k] for k in ("episodes", "capture_rate", "escape_rate",
                                               "collision_rate", "timeout_rate",
                                               "mean_steps_to_capture")}

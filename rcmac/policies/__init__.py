@@ -1,9 +1,11 @@
 """Policies that are not learned: scripted hunters and evaders (docs/algorithm.md#competitive-training)."""
 
+from rcmac.policies.mixture import MixturePolicy
 from rcmac.policies.scripted import (
     EVADER_POLICIES,
     HUNTER_POLICIES,
     EvaderPolicy,
+    EvasiveEvader,
     HunterPolicy,
     InterceptHunters,
     JointPolicy,
@@ -21,9 +23,11 @@ __all__ = [
     "EVADER_POLICIES",
     "HUNTER_POLICIES",
     "EvaderPolicy",
+    "EvasiveEvader",
     "HunterPolicy",
     "InterceptHunters",
     "JointPolicy",
+    "MixturePolicy",
     "PotentialFieldEvader",
     "PurePursuitHunters",
     "ScriptedPolicy",

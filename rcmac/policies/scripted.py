@@ -330,6 +330,56 @@ class PotentialFieldEvader(EvaderPolicy):
         return steer_towards(evader, d, self.limits)
 
 
+class EvasiveEvader(PotentialFieldEvader):
+    """The potential-field evader with a break turn: when the nearest hunter is within
+    ``break_radius`` and closing, it turns across the hunter's line of approach instead of
+    running straight away from it.
+
+    A faster pursuer cannot be outrun, but it cannot turn tighter than its speed allows
+    (turn radius ``v / (dpsi_max / dt)``, about 5 m at 2.7 m/s): a sideways break close to
+    contact makes it overshoot and come round again. The break direction is the component
+    of ``p - h`` perpendicular to the hunter's velocity (the side the evader is already on),
+    with a vertical share away from the hunter; far from every hunter it flies the
+    potential field (T attracts, hunters repel).
+
+    Args:
+        limits, box, target, attraction, repulsion, radius, wall_margin: as
+            :class:`PotentialFieldEvader`.
+        break_radius: the nearest hunter closer than this (m) triggers the break turn.
+    """
+
+    def __init__(self, limits: VehicleLimits | None = None, box=GameParams().box,
+                 target=GameParams().target, *, break_radius: float = 25.0, **kwargs):
+        super().__init__(limits, box, target, **kwargs)
+        if break_radius <= 0:
+            raise ValueError(f"EvasiveEvader: break_radius={break_radius} must be > 0")
+        self.break_radius = float(break_radius)
+
+    def act(self, hunters: torch.Tensor, evader: torch.Tensor) -> torch.Tensor:
+        cruise = super().act(hunters, evader)
+        p = evader[..., :3]  # [..., 1, 3]
+        away = p - hunters[..., :3]  # [..., n_h, 3]
+        dist = torch.linalg.vector_norm(away, dim=-1)  # [..., n_h]
+        k = dist.argmin(-1, keepdim=True)  # the nearest hunter
+        near_away = away.gather(-2, k.unsqueeze(-1).expand(*k.shape, 3))  # [..., 1, 3]
+        near_d = dist.gather(-1, k).unsqueeze(-1)  # [..., 1, 1]
+        v_h = velocity_of(hunters).gather(-2, k.unsqueeze(-1).expand(*k.shape, 3))
+        closing = (v_h * near_away).sum(-1, keepdim=True) > 0  # the hunter flies at it
+        v_dir = v_h / torch.linalg.vector_norm(v_h, dim=-1, keepdim=True).clamp_min(_EPS)
+        side = near_away - (near_away * v_dir).sum(-1, keepdim=True) * v_dir
+        side_n = torch.linalg.vector_norm(side, dim=-1, keepdim=True)
+        # exactly on the line of approach: break to the evader's left
+        psi = evader[..., PSI]
+        left = torch.stack((-torch.sin(psi), torch.cos(psi), torch.zeros_like(psi)), -1)
+        side = torch.where(side_n > 1e-3, side / side_n.clamp_min(_EPS), left)
+        side = side + 0.5 * torch.sign(near_away[..., 2:3]) * torch.tensor(
+            [0.0, 0.0, 1.0], dtype=p.dtype, device=p.device)
+        side = drop_into_wall(side, p, self.box.to(p), self.wall_margin)
+        evade = steer_towards(evader, side, self.limits)
+        breaking = closing & (near_d < self.break_radius)
+        return torch.where(breaking, evade, cruise)
+
+
 class HunterPolicy(ScriptedPolicy):
     """Hunters that head for aim points while keeping apart from each other.
 
@@ -488,7 +538,8 @@ class JointPolicy(TensorDictModuleBase):
 
 
 HUNTER_POLICIES = {"pursuit": PurePursuitHunters, "intercept": InterceptHunters}
-EVADER_POLICIES = {"straight": StraightToTargetEvader, "potential": PotentialFieldEvader}
+EVADER_POLICIES = {"straight": StraightToTargetEvader, "potential": PotentialFieldEvader,
+                   "evasive": EvasiveEvader}
 
 
 def make_scripted_policy(

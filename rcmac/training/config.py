@@ -8,6 +8,7 @@ schema when the algorithm is built (:func:`rcmac.algorithms.parse_algo_config`).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,6 +16,41 @@ from hydra.core.config_store import ConfigStore
 
 from rcmac.envs.config import EnvConfig, ScenarioConfig
 from rcmac.envs.groups import GROUPS
+
+
+@dataclass
+class PlayConfig:
+    """Who plays a group's side in each training game (docs/training.md#opponents): shares
+    of the group's current policy, of its past snapshots, and of scripted players (drawn
+    per game at its start; normalised)."""
+
+    current: float = 1.0
+    pool: float = 0.0  # uniform over the group's snapshots (train.snapshot_every_*)
+    scripted: dict[str, float] = field(default_factory=dict)  # e.g. {straight: 0.2}
+
+    def __post_init__(self):
+        shares = {"current": self.current, "pool": self.pool, **self.scripted}
+        for k, v in shares.items():
+            if not (isinstance(v, (int, float)) and v >= 0 and v < float("inf")):
+                raise ValueError(f"{k}={v}: a share must be a finite number >= 0")
+        if sum(shares.values()) <= 0:
+            raise ValueError("the shares are all 0: give current, pool or scripted a share")
+
+
+def play_config(value, where: str) -> PlayConfig:
+    """A :class:`PlayConfig` from a mapping (the command line's ``+train.play.evader=...``),
+    with unknown keys and bad shares named."""
+    if isinstance(value, PlayConfig):
+        return value
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where}={value!r}: a mapping {{current, pool, scripted}}")
+    unknown = sorted(set(value) - {"current", "pool", "scripted"})
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: current, pool, scripted")
+    try:
+        return PlayConfig(**{k: (dict(v) if k == "scripted" else v) for k, v in value.items()})
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{where}: {err}") from err
 
 
 @dataclass
@@ -40,6 +76,18 @@ class TrainConfig:
     # (null: never); the time it took is train_summary.json's time_to_capture_rate_s
     stop_capture_rate: float | None = None
     capture_window: int = 200  # episodes in that rate (counted from capture_window // 4 on)
+    # --- opponents and schedules (docs/training.md#opponents)
+    # per group: {current, pool, scripted: {name: share}} (PlayConfig); default: current only
+    play: dict[str, Any] = field(default_factory=dict)
+    snapshot_every_min: float | None = None  # policy snapshots (snapshots/, the pool)
+    snapshot_every_batches: int | None = None  # ... or every this many batches
+    pool_size: int = 10  # the newest snapshots a group's pool draws from
+    group_updates: dict[str, int] = field(default_factory=dict)  # per group updates per batch
+    freeze: dict[str, float] = field(default_factory=dict)  # stop a group at this budget share
+    # --- fixed-opponent panel during training (metrics/panel.csv, checkpoints/best.pt)
+    panel_every_min: float | None = None
+    panel_episodes: int = 50  # games per scripted opponent and start
+    panel_jitters: list[float] = field(default_factory=lambda: [0.0, 10.0])
 
     def __post_init__(self):
         if self.stop_capture_rate is not None and not 0 < self.stop_capture_rate <= 1:
@@ -49,11 +97,23 @@ class TrainConfig:
                      "log_every_batches", "keep_checkpoints", "capture_window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"train.{name}={getattr(self, name)}: must be >= 1")
-        for name in ("max_frames", "checkpoint_every_batches", "num_threads"):
+        for g, p in self.play.items():
+            self.play[g] = play_config(p, f"train.play.{g}")
+        for g, f in self.freeze.items():
+            if not 0 <= f <= 1:
+                raise ValueError(f"train.freeze.{g}={f}: a share of the budget in [0, 1]")
+        for g, n in self.group_updates.items():
+            if n < 0:
+                raise ValueError(f"train.group_updates.{g}={n}: must be >= 0")
+        if self.pool_size < 1 or self.panel_episodes < 1:
+            raise ValueError("train.pool_size and train.panel_episodes must be >= 1")
+        for name in ("max_frames", "checkpoint_every_batches", "num_threads",
+                     "snapshot_every_batches"):
             v = getattr(self, name)
             if v is not None and v < 1:
                 raise ValueError(f"train.{name}={v}: must be >= 1, or null")
-        for name in ("max_minutes", "checkpoint_every_min"):
+        for name in ("max_minutes", "checkpoint_every_min", "snapshot_every_min",
+                     "panel_every_min"):
             v = getattr(self, name)
             if v is not None and v <= 0:
                 raise ValueError(f"train.{name}={v}: must be > 0, or null")
@@ -82,6 +142,12 @@ class EvalConfig:
     # also play each learned group against every scripted opponent (eval_vs_scripted/)
     scripted_opponents: bool = False
     scripted_episodes: int = 200
+    # the fixed-opponent panel (eval/panel.json; docs/training.md#the-panel): every learned
+    # group against every scripted opponent at the fixed start and at 10 m jitter,
+    # scripted_episodes games per cell, for final.pt and best.pt
+    panel: bool = False
+    # start jitter of the test games (m); null: the scenario's own (which training uses)
+    start_jitter: float | None = None
 
     def __post_init__(self):
         for name in ("episodes", "scripted_episodes", "trajectories"):

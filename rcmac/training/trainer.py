@@ -35,7 +35,9 @@ from rcmac.envs.config import make_env, to_plain
 from rcmac.envs.groups import GROUPS
 from rcmac.evaluation.metrics import EpisodeTracker, summarize
 from rcmac.policies import JointPolicy
+from rcmac.training.config import play_config
 from rcmac.training.logging import MetricsLogger
+from rcmac.training.opponents import OpponentPool
 from rcmac.training.replay import (
     NextOtherAction,
     group_transitions,
@@ -132,7 +134,14 @@ class Trainer:
         self.algos = build_algorithms(to_plain(c.algo), self.env, self.device,
                                       warm_start=resume is None)
         self.learning = [g for g, a in self.algos.items() if a.learns]
-        self.policy = JointPolicy({g: a.policy for g, a in self.algos.items()})
+        self.opponents = None  # per-game opponents (train.play), see rcmac.training.opponents
+        if c.train.play:
+            self.opponents = OpponentPool({g: a.policy for g, a in self.algos.items()},
+                                          {g: play_config(p, f"train.play.{g}") for g, p in
+                                           to_plain(c.train.play).items()}, self.env,
+                                          pool_size=int(c.train.pool_size), seed=int(c.seed))
+        self.policy = JointPolicy({g: (self.opponents.policy(g, a.policy) if self.opponents
+                                       else a.policy) for g, a in self.algos.items()})
         self.buffers = {
             g: make_buffer(c.train.buffer_size, c.train.batch_size, self.device)
             for g in self.learning
@@ -146,6 +155,7 @@ class Trainer:
         # capture rate reached train.stop_capture_rate (rcmac-train prints them at the end)
         self.timings = {"collect_s": 0.0, "update_s": 0.0}
         self.capture_reached_s: float | None = None
+        self.best_panel: dict = {}  # the best panel score so far (checkpoints/best.pt)
         self._losses: dict[str, list[torch.Tensor]] = {}
         self._carrier = None  # the collector's current step, when resuming
         self._collector = None
@@ -173,6 +183,8 @@ class Trainer:
                                         for g, lag in self.next_actions.items()]),
             "tracker": (self.tracker.state_dict, self.tracker.load_state_dict),
             "progress": (self._progress_state, self._load_progress),
+            **({"opponents": (self.opponents.state_dict, self.opponents.load_state_dict)}
+               if self.opponents is not None else {}),
         }
 
     def state(self) -> dict[str, Any]:
@@ -232,6 +244,7 @@ class Trainer:
                                  "rate": self.cfg.train.stop_capture_rate,
                                  "window": self.cfg.train.capture_window}),
             "pending_losses": {k: torch.stack(v) for k, v in self._losses.items()},
+            "best_panel": dict(self.best_panel),
         }
 
     def _load_progress(self, state: dict[str, Any]) -> None:
@@ -244,6 +257,7 @@ class Trainer:
         self.capture_reached_s = (reached["s"] if reached and (reached["rate"], reached["window"])
                                   == (t.stop_capture_rate, t.capture_window) else None)
         self._losses = {k: list(v) for k, v in _to(state["pending_losses"], self.device).items()}
+        self.best_panel = dict(state.get("best_panel", {}))
 
     def save(self, name: str) -> Path:
         self._check_parameters()  # never write a checkpoint with NaN/inf parameters
@@ -256,6 +270,54 @@ class Trainer:
         ckpt_dir = self.run_dir / "checkpoints"
         self.save(f"ckpt_{self.counters['batches']:08d}")
         keep_newest(ckpt_dir, "ckpt_*.pt", int(self.cfg.train.keep_checkpoints))
+
+    def snapshot(self) -> Path:
+        """A policy-only file per learning group (``snapshots/<group>_<batch>.pt``: usable as
+        ``algo.<group>.checkpoint`` and by cross-play), and into the opponents' pools."""
+        self._check_parameters()
+        folder = self.run_dir / "snapshots"
+        b = self.counters["batches"]
+        for g in self.learning:
+            save_checkpoint({"config": to_plain(self.cfg), "kind": "snapshot", "group": g,
+                             "algorithms": {g: self.algos[g].state_dict()},
+                             "counters": dict(self.counters), "elapsed_s": self.elapsed},
+                            folder / f"{g}_{b:08d}.pt")
+        if self.opponents is not None:
+            self.opponents.snapshot()
+        return folder
+
+    def panel(self) -> dict:
+        """Play the fixed-opponent panel now (docs/training.md#the-panel); append it to
+        ``metrics/panel.jsonl`` and keep ``checkpoints/best.pt`` (policies only) when its
+        score is the best so far. The global RNG states are put back afterwards: the panel
+        changes nothing of the training that follows."""
+        from rcmac.evaluation.panel import panel_score, play_panel
+
+        c, t = self.cfg, self.cfg.train
+        saved = rng_state()
+        mark = time.perf_counter()
+        try:
+            results = play_panel(c.env, c.scenario, self.algos, episodes=int(t.panel_episodes),
+                                 jitters=list(t.panel_jitters), seed=int(c.eval.seed),
+                                 device=str(self.device), groups=[
+                                     g for g in self.learning])
+        finally:
+            set_rng_state(saved)
+        score = panel_score(results)
+        row = {**self.counters, "elapsed_s": self.elapsed, "score": score, **results}
+        path = self.run_dir / "metrics" / "panel.jsonl"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+        if not math.isnan(score) and score > self.best_panel.get("score", -math.inf):
+            self._check_parameters()
+            save_checkpoint({"config": to_plain(self.cfg), "kind": "best",
+                             "algorithms": {g: a.state_dict() for g, a in self.algos.items()},
+                             "counters": dict(self.counters), "elapsed_s": self.elapsed,
+                             "panel": results}, self.run_dir / "checkpoints" / "best.pt")
+            self.best_panel = {"score": score, **self.counters, "elapsed_s": self.elapsed}
+        self.timings["panel_s"] = self.timings.get("panel_s", 0.0) + time.perf_counter() - mark
+        return results
 
     def _check_parameters(self) -> None:
         for g, a in self.algos.items():
@@ -304,7 +366,7 @@ class Trainer:
                                                                    t.episodes))
         self._collector = collector = self._make_collector()
         start = time.perf_counter() - self.elapsed
-        last_ckpt = time.perf_counter()
+        last_ckpt = last_snapshot = last_panel = time.perf_counter()
         stop: list[int] = []
         handlers = _catch_signals(stop)
         try:
@@ -320,6 +382,15 @@ class Trainer:
                         self._finish_log(bar)
                     if self._done():
                         break
+                    now = time.perf_counter()
+                    if ((t.snapshot_every_batches and
+                         self.counters["batches"] % t.snapshot_every_batches == 0) or
+                            (t.snapshot_every_min and now - last_snapshot >= 60 * t.snapshot_every_min)):
+                        self.snapshot()
+                        last_snapshot = now
+                    if t.panel_every_min and now - last_panel >= 60 * t.panel_every_min:
+                        self.panel()
+                        last_panel = time.perf_counter()
                     every_b, every_min = t.checkpoint_every_batches, t.checkpoint_every_min
                     if (stop or (every_b and self.counters["batches"] % every_b == 0) or
                             (every_min and time.perf_counter() - last_ckpt >= 60 * every_min)):
@@ -392,10 +463,35 @@ class Trainer:
             self._updates(c.train.updates_per_batch)
             self.timings["update_s"] += time.perf_counter() - mark
 
+    def budget_used(self) -> float:
+        """The share of the training budget used so far (the largest over the budgets set)."""
+        t = self.cfg.train
+        used = [self.counters["episodes"] / t.episodes]
+        if t.max_frames:
+            used.append(self.counters["frames"] / t.max_frames)
+        if t.max_minutes:
+            used.append(self.elapsed / (60 * t.max_minutes))
+        return max(used)
+
+    def learning_now(self) -> list[str]:
+        """The learning groups that ``train.freeze`` has not stopped yet (a final phase in
+        which one side trains against the other, fixed)."""
+        freeze = self.cfg.train.freeze
+        if not freeze:
+            return self.learning
+        used = self.budget_used()
+        return [g for g in self.learning if g not in freeze or used < freeze[g]]
+
     def _updates(self, rounds: int) -> None:
-        """``rounds`` update rounds: one gradient step of every learning group each."""
-        for _ in range(rounds):
-            for g in self.learning:
+        """``rounds`` update rounds (``train.group_updates`` per group where set): one
+        gradient step of every learning group each."""
+        per_group = self.cfg.train.group_updates
+        learning = self.learning_now()
+        rounds = max([rounds, *(per_group.get(g, rounds) for g in learning)])
+        for r in range(rounds):
+            for g in learning:
+                if r >= per_group.get(g, self.cfg.train.updates_per_batch):
+                    continue
                 algo, buf = self.algos[g], self.buffers[g]
                 newest = {"newest": partial(sample_newest, buf)} if algo.needs_newest else {}
                 try:

@@ -1,0 +1,34 @@
+# @package _global_
+# The training recipe (docs/training.md#the-recipe): an outcome reward with potential-based
+# shaping, gamma 0.99, no gradient clipping, the others' velocities in the observations,
+# jittered training starts, opponents drawn per game from the current learner, past
+# snapshots and scripted players, and the fixed-opponent panel during and after training.
+# Compose with a scenario and algorithm: rcmac-train +preset=hunt scenario=a algo=masac
+env:
+  game:
+    observe_velocity: true
+    near_field_radius: 50.0
+  reward:
+    shaping_gamma: 0.99
+    hunter_terms: {closing: 1.0, separation: 1.0, finish: 1.0}
+    evader_terms: {escaping: 1.0, outcome: 1.0}
+scenario:
+  start_jitter: 30.0
+algo:
+  hunters:
+    gamma: 0.99
+    grad_clip: null
+  evader:
+    gamma: 0.99
+    grad_clip: null
+train:
+  play:
+    hunters: {current: 0.8, pool: 0.1, scripted: {intercept: 0.05, pursuit: 0.05}}
+    evader: {current: 0.5, pool: 0.2, scripted: {straight: 0.1, potential: 0.1, evasive: 0.1}}
+  snapshot_every_min: 1.0
+  pool_size: 10
+  panel_every_min: 2.0
+  panel_episodes: 50
+eval:
+  start_jitter: 0.0
+  panel: true

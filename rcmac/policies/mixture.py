@@ -1,0 +1,90 @@
+"""One group's policy drawn per game from several members (current learner, frozen
+snapshots, scripted players), inside one batched env and one collector batch.
+
+Every member acts on the whole batch (a loop over members, never over games) and each
+game keeps the action of its own member; games that start (``step_count == 0``) draw a
+member anew from ``weights``. Member 0 is the group's own learner when it has one: keys
+it writes beside the action (RCMAC's predicted ``â_-i``) are kept for every game.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torch import nn
+
+
+class MixturePolicy(TensorDictModuleBase):
+    """``members[k]`` plays the games whose ``assignment`` is ``k``.
+
+    Args:
+        group: the group whose ``(group, "action")`` the members write.
+        members: ``TensorDictModuleBase`` policies of that group.
+        weights: the share of games each member plays, drawn per game at its start; or
+            None to keep ``assignment`` as set (e.g. an evaluation panel, member per block).
+        num_envs: games in the batch.
+        generator: the random generator of the draws (a checkpoint keeps its state).
+    """
+
+    def __init__(self, group: str, members: Sequence[TensorDictModuleBase], *,
+                 num_envs: int, weights: Sequence[float] | None = None,
+                 generator: torch.Generator | None = None, device=None):
+        super().__init__()
+        if not members:
+            raise ValueError("MixturePolicy needs at least one member")
+        self.group = group
+        self.members = nn.ModuleList(members)
+        self.action_key = (group, "action")
+        self.in_keys = list(dict.fromkeys(
+            ["step_count", *[k for m in members for k in m.in_keys]]))
+        self.out_keys = list(dict.fromkeys(k for m in members for k in m.out_keys))
+        self.generator = generator
+        self.weights = None
+        self.set_weights(weights)
+        self.register_buffer("assignment",
+                             torch.zeros(num_envs, dtype=torch.long, device=device))
+
+    def set_weights(self, weights: Sequence[float] | None) -> None:
+        """Shares of the members for the games that start from now on (None: keep)."""
+        if weights is None:
+            self.weights = None
+            return
+        w = torch.as_tensor([float(x) for x in weights], dtype=torch.float64)
+        if w.numel() != len(self.members) or not bool(torch.isfinite(w).all()) or (w < 0).any() \
+                or w.sum() <= 0:
+            raise ValueError(f"MixturePolicy({self.group}): weights {list(weights)} must be "
+                             f"{len(self.members)} finite shares >= 0, not all 0")
+        self.weights = (w / w.sum()).float()
+
+    def draw(self, games: torch.Tensor) -> None:
+        """Draw a member for each game where ``games`` (``[B]`` bool) is true."""
+        if self.weights is None or not bool(games.any()):
+            return
+        w = self.weights.to(self.assignment.device)
+        if self.generator is not None and self.generator.device != w.device:
+            w = w.to(self.generator.device)
+        drawn = torch.multinomial(w, games.numel(), replacement=True,
+                                  generator=self.generator).to(self.assignment.device)
+        self.assignment = torch.where(games.to(self.assignment.device), drawn, self.assignment)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        steps = tensordict.get("step_count", None)
+        if steps is not None:
+            self.draw(steps.reshape(-1) == 0)
+        if len(self.members) == 1:
+            return self.members[0](tensordict)
+        actions = []
+        first = None
+        for k, member in enumerate(self.members):
+            out = member(tensordict.clone(False) if k else tensordict)
+            actions.append(out.get(self.action_key))
+            if k == 0:
+                first = out
+        stacked = torch.stack(actions)  # [K, B, n, 3]
+        idx = self.assignment.view(1, -1, *([1] * (stacked.dim() - 2))).expand(
+            1, *stacked.shape[1:])
+        first.set(self.action_key, stacked.gather(0, idx)[0])
+        return first

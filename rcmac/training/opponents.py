@@ -1,0 +1,99 @@
+"""Who plays each side of each training game: the current learner, a pool of its past
+snapshots, or scripted players, drawn per game (docs/training.md#opponents).
+
+A group with a ``train.play.<group>`` entry plays through a :class:`MixturePolicy` whose
+members are its current policy, the scripted players named there, and ``pool_size`` slots
+that hold frozen copies of its policy, filled by :meth:`OpponentPool.snapshot`. A slot's
+share is the pool's share split over the filled slots. The learners' replays keep every
+game (the critics see the actions actually played, so off-policy learning is sound).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+
+import torch
+from tensordict.nn import TensorDictModuleBase
+
+from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, MixturePolicy
+
+SCRIPTED = {"hunters": HUNTER_POLICIES, "evader": EVADER_POLICIES}
+
+
+class GroupPlay:
+    """One group's mixture: member 0 the current policy, then scripted, then pool slots."""
+
+    def __init__(self, group: str, policy: TensorDictModuleBase, play, env, *,
+                 pool_size: int, generator: torch.Generator):
+        table = SCRIPTED[group]
+        unknown = sorted(set(play.scripted) - set(table))
+        if unknown:
+            raise ValueError(f"train.play.{group}.scripted: unknown {unknown}; scripted "
+                             f"{group} are {', '.join(sorted(table))}")
+        self.group, self.play = group, play
+        self.scripted = [n for n, w in play.scripted.items() if w > 0]
+        self.slots = [copy.deepcopy(policy).requires_grad_(False)
+                      for _ in range(pool_size if play.pool > 0 else 0)]
+        self.filled = 0  # snapshots taken (the newest pool_size are in the slots)
+        members = [policy, *(table[n].from_env(env) for n in self.scripted), *self.slots]
+        self.policy = MixturePolicy(group, members, num_envs=env.num_envs,
+                                    generator=generator, device=env.device)
+        self.current = policy
+        self._reweigh()
+
+    def _reweigh(self) -> None:
+        n = min(self.filled, len(self.slots))
+        pool = [self.play.pool / n if i < n else 0.0 for i in range(len(self.slots))]
+        current = self.play.current + (self.play.pool if n == 0 else 0.0)  # empty pool
+        self.policy.set_weights([current, *(self.play.scripted[s] for s in self.scripted),
+                                 *pool])
+
+    def snapshot(self) -> None:
+        if not self.slots:
+            return
+        self.slots[self.filled % len(self.slots)].load_state_dict(self.current.state_dict())
+        self.filled += 1
+        self._reweigh()
+
+    def state_dict(self) -> dict:
+        return {"filled": self.filled, "assignment": self.policy.assignment.clone(),
+                "slots": [s.state_dict() for s in self.slots]}
+
+    def load_state_dict(self, state: Mapping) -> None:
+        self.filled = int(state["filled"])
+        self.policy.assignment = state["assignment"].to(self.policy.assignment.device).clone()
+        for slot, sd in zip(self.slots, state["slots"], strict=True):
+            slot.load_state_dict(sd)
+        self._reweigh()
+
+
+class OpponentPool:
+    """The mixtures of every group with a ``train.play`` entry, one generator for all."""
+
+    def __init__(self, policies: Mapping[str, TensorDictModuleBase], play: Mapping, env, *,
+                 pool_size: int, seed: int):
+        unknown = sorted(set(play) - set(policies))
+        if unknown:
+            raise ValueError(f"train.play: unknown group(s) {unknown}; the groups are "
+                             f"{', '.join(policies)}")
+        self.generator = torch.Generator(device=env.device)
+        self.generator.manual_seed(int(seed) + 7919)
+        self.groups = {g: GroupPlay(g, policies[g], play[g], env, pool_size=pool_size,
+                                    generator=self.generator) for g in play}
+
+    def policy(self, group: str, default: TensorDictModuleBase) -> TensorDictModuleBase:
+        return self.groups[group].policy if group in self.groups else default
+
+    def snapshot(self) -> None:
+        for g in self.groups.values():
+            g.snapshot()
+
+    def state_dict(self) -> dict:
+        return {"generator": self.generator.get_state(),
+                "groups": {g: p.state_dict() for g, p in self.groups.items()}}
+
+    def load_state_dict(self, state: Mapping) -> None:
+        self.generator.set_state(state["generator"])
+        for g, p in self.groups.items():
+            p.load_state_dict(state["groups"][g])

@@ -1,0 +1,133 @@
+"""Who plays in training games: per-game opponent draws from the configured shares, the
+snapshot pool, schedules that stop one side, and the fixed-opponent panel with best.pt."""
+
+import json
+
+import pytest
+import torch
+
+from rcmac.envs import AUVHuntEnv
+from rcmac.evaluation.evaluate import play_test_episodes
+from rcmac.evaluation.metrics import summarize
+from rcmac.policies import EVADER_POLICIES, JointPolicy, MixturePolicy, make_scripted_policy
+from rcmac.training.config import PlayConfig, TrainConfig
+from rcmac.training.opponents import OpponentPool
+from tests.test_training import compose_cfg
+
+
+def _mixture(env, weights, seed=0):
+    members = [EVADER_POLICIES[n].from_env(env) for n in ("straight", "potential", "evasive")]
+    return MixturePolicy("evader", members, num_envs=env.num_envs, weights=weights,
+                         generator=torch.Generator().manual_seed(seed))
+
+
+def test_mixture_draws_the_configured_shares_and_keeps_each_games_member():
+    env = AUVHuntEnv("A", num_envs=3000, seed=0, start_jitter=20.0)
+    mix = _mixture(env, [0.5, 0.3, 0.2])
+    td = env.reset()
+    hunters = make_scripted_policy(env, "intercept", "straight").policies["hunters"]
+    td = mix(hunters(td))
+    counts = torch.bincount(mix.assignment, minlength=3).float() / env.num_envs
+    for share, want in zip(counts.tolist(), [0.5, 0.3, 0.2], strict=True):
+        assert abs(share - want) < 4 * (want * (1 - want) / env.num_envs) ** 0.5
+    # each game's action is its own member's
+    for k, name in enumerate(("straight", "potential", "evasive")):
+        alone = EVADER_POLICIES[name].from_env(env)(td.clone())["evader", "action"]
+        games = mix.assignment == k
+        torch.testing.assert_close(td["evader", "action"][games], alone[games])
+    first = mix.assignment.clone()
+    td = env.step_mdp(env.step(td))
+    mix(hunters(td))  # no game restarted: no member changes
+    assert torch.equal(mix.assignment, first)
+
+
+def test_mixture_redraws_only_games_that_start():
+    env = AUVHuntEnv("A", num_envs=64, seed=0)
+    mix = _mixture(env, [1.0, 0.0, 0.0])
+    td = env.reset()
+    mix(td)
+    assert (mix.assignment == 0).all()
+    mix.set_weights([0.0, 0.0, 1.0])
+    td["step_count"][:10] = 0
+    td["step_count"][10:] = 5
+    mix(td)
+    assert (mix.assignment[:10] == 2).all() and (mix.assignment[10:] == 0).all()
+    with pytest.raises(ValueError, match="shares"):
+        mix.set_weights([0.0, 0.0, 0.0])
+
+
+def test_pool_fills_its_slots_and_round_trips_its_state():
+    env = AUVHuntEnv("A", num_envs=16, seed=0)
+    learner = EVADER_POLICIES["potential"].from_env(env)
+    policies = {"hunters": make_scripted_policy(env).policies["hunters"], "evader": learner}
+    play = {"evader": PlayConfig(current=0.5, pool=0.5, scripted={"straight": 0.0})}
+    pool = OpponentPool(policies, play, env, pool_size=2, seed=0)
+    group = pool.groups["evader"]
+    assert group.policy.weights.tolist() == [1.0, 0.0, 0.0]  # empty pool: its share to current
+    pool.snapshot()
+    assert group.policy.weights.tolist() == [0.5, 0.5, 0.0]
+    pool.snapshot()
+    pool.snapshot()  # a ring of 2 slots: the newest two
+    assert group.filled == 3 and group.policy.weights.tolist() == [0.5, 0.25, 0.25]
+    JointPolicy({"hunters": policies["hunters"], "evader": pool.policy("evader", learner)})(
+        env.reset())
+    state = pool.state_dict()
+    other = OpponentPool(policies, play, env, pool_size=2, seed=5)
+    other.load_state_dict(state)
+    assert torch.equal(other.groups["evader"].policy.assignment, group.policy.assignment)
+    assert torch.equal(other.generator.get_state(), pool.generator.get_state())
+    with pytest.raises(ValueError, match="unknown"):
+        OpponentPool(policies, {"evader": PlayConfig(scripted={"teleport": 1.0})}, env,
+                     pool_size=1, seed=0)
+
+
+def test_play_and_schedule_configs_are_checked():
+    with pytest.raises(ValueError, match="unknown key"):
+        TrainConfig(play={"evader": {"curent": 1.0}})
+    with pytest.raises(ValueError, match="shares are all 0"):
+        TrainConfig(play={"evader": {"current": 0.0}})
+    with pytest.raises(ValueError, match="finite number"):
+        TrainConfig(play={"evader": {"current": float("nan")}})
+    with pytest.raises(ValueError, match="freeze"):
+        TrainConfig(freeze={"evader": 1.5})
+
+
+def test_freeze_stops_a_group_and_the_panel_keeps_best_and_leaves_the_rng(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.max_frames=2048", "+train.freeze.evader=0.5",
+                      "train.panel_episodes=2", "train.panel_jitters=[0.0]",
+                      "+train.play.evader={current:0.5,scripted:{evasive:0.5}}",
+                      "train.snapshot_every_batches=2")
+    trainer = Trainer(cfg)
+    assert trainer.learning_now() == ["hunters", "evader"]
+    trainer.counters["frames"] = 1100
+    assert trainer.learning_now() == ["hunters"]
+    trainer.counters["frames"] = 0
+    torch.manual_seed(3)
+    expected = torch.rand(3)
+    torch.manual_seed(3)
+    results = trainer.panel()
+    assert torch.equal(torch.rand(3), expected)  # the panel changed no training randomness
+    assert set(results) >= {"hunters_vs_straight@0", "hunters_vs_evasive@0",
+                            "evader_vs_intercept@0", "hunters_score", "evader_score"}
+    assert (trainer.run_dir / "checkpoints" / "best.pt").exists()
+    row = json.loads((trainer.run_dir / "metrics" / "panel.jsonl").read_text().splitlines()[0])
+    assert row["score"] == pytest.approx((results["hunters_score"] + results["evader_score"]) / 2)
+    summary = trainer.train()
+    assert summary["batches"] >= 2
+    snaps = sorted(p.name for p in (trainer.run_dir / "snapshots").iterdir())
+    assert snaps and {s.split("_")[0] for s in snaps} == {"hunters", "evader"}
+
+
+def test_the_evasive_evader_beats_the_scripted_hunters_in_a():
+    # the panel's third evader: a break turn near contact that intercept and pursuit miss
+    for hunters in ("intercept", "pursuit"):
+        env = AUVHuntEnv("A", num_envs=8, seed=0, start_jitter=10.0, max_steps=400)
+        eps, _ = play_test_episodes(env, make_scripted_policy(env, hunters, "evasive"),
+                                    record=0)
+        assert summarize(eps)["capture_rate"] == 0.0
+        env = AUVHuntEnv("A", num_envs=8, seed=0, start_jitter=10.0, max_steps=400)
+        eps, _ = play_test_episodes(env, make_scripted_policy(env, hunters, "straight"),
+                                    record=0)
+        assert summarize(eps)["capture_rate"] == 1.0
