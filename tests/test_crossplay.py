@@ -1,0 +1,50 @@
+"""rcmac-crossplay: the capture matrix of hunter sources against evader sources."""
+
+import numpy as np
+import pytest
+
+from rcmac.cli import run_training
+from rcmac.evaluation.crossplay import crossplay, main, matrix_game_value
+from tests.test_training import compose_cfg
+
+
+def test_matrix_game_value_and_mixtures():
+    value, x, y = matrix_game_value(np.array([[1.0, 0.0], [0.0, 1.0]]))
+    assert value == pytest.approx(0.5) and x == pytest.approx([0.5, 0.5])
+    assert y == pytest.approx([0.5, 0.5])
+    value, x, _ = matrix_game_value(np.array([[0.2, 0.9], [0.6, 0.7]]))  # saddle point
+    assert value == pytest.approx(0.6) and x == pytest.approx([0.0, 1.0])
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    a = tmp_path_factory.mktemp("a")
+    # scenario A with room for a capture (the intercept hunter catches the straight evader
+    # in about 45 steps)
+    game = ["scenario=a", "env.game.max_steps=120", "train.episodes=4"]
+    run_training(compose_cfg(a, *game, "train.snapshot_every_batches=2"))
+    b = tmp_path_factory.mktemp("b")
+    run_training(compose_cfg(b, *game, "env.game.observe_velocity=true"))
+    return a, b
+
+
+def test_crossplay_writes_the_matrix_and_its_summaries(runs, tmp_path, capsys):
+    a, _ = runs
+    snap = sorted((a / "snapshots").glob("hunters_*.pt"))[0]
+    out = tmp_path / "cp"
+    code = main([str(snap), str(a), "intercept", "--evaders", str(a), "straight",
+                 "--games", "6", "--out", str(out)])
+    assert code == 0
+    assert (out / "crossplay.csv").exists() and (out / "crossplay.png").exists()
+    res = crossplay(["intercept"], [str(a / "checkpoints" / "final.pt"), "straight"], games=6)
+    assert np.asarray(res["capture_rate"]).shape == (1, 2)
+    assert res["capture_rate"][0][1] == 1.0  # intercept always catches the straight evader
+    assert 0.0 <= res["game_value"] <= 1.0
+    assert "game value" in capsys.readouterr().out
+
+
+def test_crossplay_refuses_players_of_different_games(runs, capsys):
+    a, b = runs
+    assert main([str(a), "--evaders", str(b), "--games", "2"]) == 2
+    assert "observe_velocity" in capsys.readouterr().err
+    assert main(["nobody", "--evaders", "straight"]) == 2
