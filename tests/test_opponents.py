@@ -131,3 +131,42 @@ def test_the_evasive_evader_beats_the_scripted_hunters_in_a():
         eps, _ = play_test_episodes(env, make_scripted_policy(env, hunters, "straight"),
                                     record=0)
         assert summarize(eps)["capture_rate"] == 1.0
+
+
+def test_jump_start_guides_the_first_steps_then_hands_over():
+    from rcmac.policies import JumpStart
+
+    env = AUVHuntEnv("A", num_envs=400, seed=0)
+    guide = make_scripted_policy(env, "intercept", "straight").policies["hunters"]
+    learner = make_scripted_policy(env, "pursuit", "straight").policies["hunters"]
+    js = JumpStart("hunters", learner, guide, num_envs=400, horizon_max=20,
+                   generator=torch.Generator().manual_seed(0))
+    td = env.reset()
+    td = js(td)
+    assert 0 <= int(js.horizon.min()) and int(js.horizon.max()) == 20
+    assert (js.horizon == 0).any()  # some games are the learner's from the first step
+    td["step_count"][:] = 10  # mid-game: guided where 10 < horizon
+    td = js(td)
+    want = torch.where((js.horizon > 10).view(-1, 1, 1),
+                       guide(td.clone())["hunters", "action"],
+                       learner(td.clone())["hunters", "action"])
+    torch.testing.assert_close(td["hunters", "action"], want)
+
+
+def test_jump_start_horizon_falls_to_zero_at_until(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.max_frames=1000",
+                      "+train.jump_start.hunters={policy:intercept,steps:100,until:0.5}")
+    trainer = Trainer(cfg)
+    js = trainer.jump_starts["hunters"]
+    trainer._schedule_jump_starts()
+    assert js.horizon_max == 100
+    trainer.counters["frames"] = 250  # a quarter of the budget: half way to until
+    trainer._schedule_jump_starts()
+    assert js.horizon_max == 50
+    trainer.counters["frames"] = 600  # past until: the learner alone
+    trainer._schedule_jump_starts()
+    assert js.horizon_max == 0
+    with pytest.raises(ValueError, match="until"):
+        TrainConfig(jump_start={"hunters": {"until": 0.0}})

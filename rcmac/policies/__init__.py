@@ -1,5 +1,6 @@
 """Policies that are not learned: scripted hunters and evaders (docs/algorithm.md#competitive-training)."""
 
+from rcmac.policies.jump_start import JumpStart
 from rcmac.policies.mixture import MixturePolicy
 from rcmac.policies.scripted import (
     EVADER_POLICIES,
@@ -27,6 +28,7 @@ __all__ = [
     "HunterPolicy",
     "InterceptHunters",
     "JointPolicy",
+    "JumpStart",
     "MixturePolicy",
     "PotentialFieldEvader",
     "PurePursuitHunters",

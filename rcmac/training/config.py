@@ -37,6 +37,37 @@ class PlayConfig:
             raise ValueError("the shares are all 0: give current, pool or scripted a share")
 
 
+@dataclass
+class JumpStartConfig:
+    """A scripted guide plays the first steps of each game of a group (docs/training.md#opponents):
+    each game's guided horizon is uniform in ``[0, H]``, with ``H`` falling linearly from
+    ``steps`` at the start to 0 at ``until`` (a share of the budget)."""
+
+    policy: str = "intercept"
+    steps: int = 300
+    until: float = 0.5
+
+    def __post_init__(self):
+        if self.steps < 0:
+            raise ValueError(f"steps={self.steps}: must be >= 0")
+        if not 0 < self.until <= 1:
+            raise ValueError(f"until={self.until}: a share of the budget in (0, 1]")
+
+
+def jump_start_config(value, where: str) -> JumpStartConfig:
+    if isinstance(value, JumpStartConfig):
+        return value
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where}={value!r}: a mapping {{policy, steps, until}}")
+    unknown = sorted(set(value) - {"policy", "steps", "until"})
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: policy, steps, until")
+    try:
+        return JumpStartConfig(**value)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{where}: {err}") from err
+
+
 def play_config(value, where: str) -> PlayConfig:
     """A :class:`PlayConfig` from a mapping (the command line's ``+train.play.evader=...``),
     with unknown keys and bad shares named."""
@@ -84,6 +115,8 @@ class TrainConfig:
     pool_size: int = 10  # the newest snapshots a group's pool draws from
     group_updates: dict[str, int] = field(default_factory=dict)  # per group updates per batch
     freeze: dict[str, float] = field(default_factory=dict)  # stop a group at this budget share
+    # per group: {policy, steps, until} (JumpStartConfig): a scripted guide's first steps
+    jump_start: dict[str, Any] = field(default_factory=dict)
     # --- fixed-opponent panel during training (metrics/panel.csv, checkpoints/best.pt)
     panel_every_min: float | None = None
     panel_episodes: int = 50  # games per scripted opponent and start
@@ -99,6 +132,8 @@ class TrainConfig:
                 raise ValueError(f"train.{name}={getattr(self, name)}: must be >= 1")
         for g, p in self.play.items():
             self.play[g] = play_config(p, f"train.play.{g}")
+        for g, j in self.jump_start.items():
+            self.jump_start[g] = jump_start_config(j, f"train.jump_start.{g}")
         for g, f in self.freeze.items():
             if not 0 <= f <= 1:
                 raise ValueError(f"train.freeze.{g}={f}: a share of the budget in [0, 1]")

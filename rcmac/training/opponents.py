@@ -16,7 +16,7 @@ from collections.abc import Mapping
 import torch
 from tensordict.nn import TensorDictModuleBase
 
-from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, MixturePolicy
+from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, JumpStart, MixturePolicy
 
 SCRIPTED = {"hunters": HUNTER_POLICIES, "evader": EVADER_POLICIES}
 
@@ -66,6 +66,18 @@ class GroupPlay:
         for slot, sd in zip(self.slots, state["slots"], strict=True):
             slot.load_state_dict(sd)
         self._reweigh()
+
+
+def jump_start(group: str, policy: TensorDictModuleBase, cfg, env,
+               generator: torch.Generator) -> JumpStart:
+    """``policy`` with a scripted guide for the first steps of each game (``cfg``: a
+    :class:`~rcmac.training.config.JumpStartConfig`)."""
+    table = SCRIPTED[group]
+    if cfg.policy not in table:
+        raise ValueError(f"train.jump_start.{group}.policy={cfg.policy!r}: scripted {group} "
+                         f"are {', '.join(sorted(table))}")
+    return JumpStart(group, policy, table[cfg.policy].from_env(env), num_envs=env.num_envs,
+                     horizon_max=cfg.steps, generator=generator, device=env.device)
 
 
 class OpponentPool:

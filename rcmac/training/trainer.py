@@ -35,9 +35,9 @@ from rcmac.envs.config import make_env, to_plain
 from rcmac.envs.groups import GROUPS
 from rcmac.evaluation.metrics import EpisodeTracker, summarize
 from rcmac.policies import JointPolicy
-from rcmac.training.config import play_config
+from rcmac.training.config import jump_start_config, play_config
 from rcmac.training.logging import MetricsLogger
-from rcmac.training.opponents import OpponentPool
+from rcmac.training.opponents import OpponentPool, jump_start
 from rcmac.training.replay import (
     NextOtherAction,
     group_transitions,
@@ -140,8 +140,19 @@ class Trainer:
                                           {g: play_config(p, f"train.play.{g}") for g, p in
                                            to_plain(c.train.play).items()}, self.env,
                                           pool_size=int(c.train.pool_size), seed=int(c.seed))
-        self.policy = JointPolicy({g: (self.opponents.policy(g, a.policy) if self.opponents
-                                       else a.policy) for g, a in self.algos.items()})
+        members = {g: (self.opponents.policy(g, a.policy) if self.opponents else a.policy)
+                   for g, a in self.algos.items()}
+        self.jump_starts = {}  # a scripted guide's first steps per game (train.jump_start)
+        if c.train.jump_start:
+            gen = torch.Generator(device=self.env.device)
+            gen.manual_seed(int(c.seed) + 104729)
+            self._jump_generator = gen
+            for g, j in to_plain(c.train.jump_start).items():
+                if g not in members:
+                    raise ValueError(f"train.jump_start.{g}: no such group")
+                members[g] = self.jump_starts[g] = jump_start(
+                    g, members[g], jump_start_config(j, f"train.jump_start.{g}"), self.env, gen)
+        self.policy = JointPolicy(members)
         self.buffers = {
             g: make_buffer(c.train.buffer_size, c.train.batch_size, self.device)
             for g in self.learning
@@ -185,6 +196,8 @@ class Trainer:
             "progress": (self._progress_state, self._load_progress),
             **({"opponents": (self.opponents.state_dict, self.opponents.load_state_dict)}
                if self.opponents is not None else {}),
+            **({"jump_start": (self._jump_state, self._load_jump_state)}
+               if self.jump_starts else {}),
         }
 
     def state(self) -> dict[str, Any]:
@@ -364,6 +377,8 @@ class Trainer:
                    disable=not t.progress,
                    initial=round(self.elapsed) if timed else min(self.counters["episodes"],
                                                                    t.episodes))
+        if self.jump_starts:
+            self._schedule_jump_starts()
         self._collector = collector = self._make_collector()
         start = time.perf_counter() - self.elapsed
         last_ckpt = last_snapshot = last_panel = time.perf_counter()
@@ -446,6 +461,8 @@ class Trainer:
 
     def _step(self, batch) -> None:
         c = self.cfg
+        if self.jump_starts:
+            self._schedule_jump_starts()  # for the games that start in the next batch
         self.counters["frames"] += batch.numel()
         self.counters["batches"] += 1
         episodes = self.tracker.update(batch)
@@ -462,6 +479,22 @@ class Trainer:
             mark = time.perf_counter()
             self._updates(c.train.updates_per_batch)
             self.timings["update_s"] += time.perf_counter() - mark
+
+    def _jump_state(self) -> dict:
+        return {"generator": self._jump_generator.get_state(),
+                "horizon": {g: j.horizon.clone() for g, j in self.jump_starts.items()}}
+
+    def _load_jump_state(self, state: dict) -> None:
+        self._jump_generator.set_state(state["generator"])
+        for g, j in self.jump_starts.items():
+            j.horizon = state["horizon"][g].to(j.horizon.device).clone()
+
+    def _schedule_jump_starts(self) -> None:
+        """Lower each guide's horizon with the budget used (linear to 0 at ``until``)."""
+        used = self.budget_used()
+        for g, j in self.jump_starts.items():
+            cfg = jump_start_config(self.cfg.train.jump_start[g], f"train.jump_start.{g}")
+            j.horizon_max = round(cfg.steps * max(0.0, 1.0 - used / cfg.until))
 
     def budget_used(self) -> float:
         """The share of the training budget used so far (the largest over the budgets set)."""
