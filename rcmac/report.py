@@ -135,8 +135,8 @@ METRICS = {  # name -> (how to read it from a run, format, range)
     "evader_reward_per_step": (lambda r: r.summary.get("evader_reward_per_step"), "{:.2f}",
                                ANY),
 }
-SCRIPTED = ["hunters_vs_straight", "hunters_vs_potential", "evader_vs_intercept",
-            "evader_vs_pursuit"]
+SCRIPTED = ["hunters_vs_straight", "hunters_vs_potential", "hunters_vs_evasive",
+            "evader_vs_intercept", "evader_vs_pursuit"]
 
 
 def aggregate(runs: list[Run]) -> dict[tuple[str, str], dict[str, MeanCI]]:

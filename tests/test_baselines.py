@@ -54,7 +54,8 @@ def test_baseline_trains_evaluates_and_checkpoints(name, tmp_path):
     assert s["players"] == {"hunters": name, "evader": name}
     # each learned team against every scripted opponent
     assert set(s["vs_scripted"]) == {"hunters_vs_straight", "hunters_vs_potential",
-                                     "evader_vs_intercept", "evader_vs_pursuit"}
+                                     "hunters_vs_evasive", "evader_vs_intercept",
+                                     "evader_vs_pursuit"}
     vs = json.loads((tmp_path / "eval_vs_scripted" / "evader_vs_pursuit" / "summary.json")
                     .read_text())
     assert vs["episodes"] == 3 and vs["players"] == {"hunters": "pursuit", "evader": name}
@@ -158,3 +159,27 @@ def test_next_other_action_is_the_following_step_across_batches():
         assert torch.equal(nxt[ended], now[ended])  # a game's last step repeats its action
     assert bool(second["next", "done"].any())  # the held step of batch 1 crossed over
     assert set(second["hunters", "other_action"][:, 0, 0].tolist()) >= {2.0, 12.0}
+
+
+@pytest.mark.parametrize("name,default", [("rcmac", "l2"), ("masac", "smooth_l1"),
+                                          ("maddpg", "l2")])
+def test_the_critic_loss_function_reaches_each_loss(name, default):
+    # each algorithm keeps its own default (RCMAC's eq. 11 is squared; torchrl's SACLoss is
+    # Huber) and takes the config's choice
+    assert build_algorithm({"name": name, "num_cells": [8]}, GROUP, "cpu").loss.loss_function \
+        == default
+    other = "l2" if default == "smooth_l1" else "smooth_l1"
+    algo = build_algorithm({"name": name, "num_cells": [8], "loss_function": other}, GROUP, "cpu")
+    assert algo.loss.loss_function == other
+    with pytest.raises(ValueError, match="loss_function"):
+        build_algorithm({"name": name, "loss_function": "l3"}, GROUP, "cpu")
+
+
+def test_rcmac_with_the_buffers_next_action_asks_the_replay_for_it():
+    plain = build_algorithm({"name": "rcmac", "num_cells": [8]}, GROUP, "cpu")
+    actual = build_algorithm({"name": "rcmac", "num_cells": [8],
+                              "target_other_action": "buffer"}, GROUP, "cpu")
+    assert not plain.needs_next_other_action and actual.needs_next_other_action
+    batch = fake_batch(GROUP)
+    out = actual.update(batch)
+    assert torch.isfinite(out["loss_qvalue"])

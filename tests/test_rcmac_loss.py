@@ -395,3 +395,32 @@ def test_fused_pass_falls_back_for_buffer_actions():
     fix_noise(loss)
     torch.testing.assert_close(loss(td, fused=True)["loss_competitor"],
                                loss(td)["loss_competitor"])
+
+
+def test_target_on_the_buffers_next_other_action():
+    """``target_other_action="buffer"``: y = r + gamma (1 - term) (min_k Qbar(s', a', a'_-i)
+    - alpha log pi(a' | o', a'_-i)), a' ~ pi(. | o', a'_-i) with the *actual* next a'_-i."""
+    loss, (actor, _, _, critic) = make_loss(target_other_action="buffer", gamma=0.9)
+    td = make_batch()
+    g = torch.Generator().manual_seed(5)
+    nxt_other = torch.rand(B, N, OTHER, generator=g) * 1.8 - 0.9
+    td.set(("next", "hunters", "other_action"), nxt_other)
+    noise = fix_noise(loss)
+    with torch.no_grad():
+        loc, log_std = actor(td["next", "hunters", "observation"], nxt_other)
+        u = loc + log_std.exp() * noise["next_actor"]
+        a = torch.tanh(u)
+        logp = (Normal(loc, log_std.exp()).log_prob(u) - torch.log1p(-a.pow(2))).sum(-1, True)
+        q = critic(td["next", "state"], a, nxt_other).min(0).values
+        v = q - loss.alpha * logp
+        term = td["next", "hunters", "terminated"]
+        y = td["next", "hunters", "reward"] + 0.9 * torch.where(term, 0.0, v)
+        data = loss._read(td)
+        got = loss._soft_target(data, noise, loss.alpha, term)
+    torch.testing.assert_close(got, y, atol=1e-4, rtol=1e-4)
+    with torch.no_grad():  # rho and P play no part in it
+        for p in loss.competitor_network_params.values(True, True):
+            p.add_(1.0)
+        torch.testing.assert_close(loss._soft_target(data, noise, loss.alpha, term), got)
+    with pytest.raises(ValueError, match="target_other_action"):
+        make_loss(target_other_action="nope")

@@ -13,4 +13,5 @@ activation: relu
 share_params: true
 grad_clip: 10.0         # gradient-norm limit of every network (null: none)
 grad_clip_per_network: {}  # per network, e.g. {actor: 1.0, qvalue: 10.0}
+loss_function: l2      # critic regression (torchrl DDPGLoss's default) | smooth_l1
 frozen: false

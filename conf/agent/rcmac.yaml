@@ -14,6 +14,8 @@ activation: relu
 share_params: true     # one network per group (with an agent id) or one per agent
 grad_clip: 10.0         # gradient-norm limit of every network (null: none)
 grad_clip_per_network: {}  # per network, e.g. {actor: 1.0, qvalue: 10.0}
+loss_function: l2      # critic regression: l2 (0.5 (Q - y)^2, eq. 11) | smooth_l1 (Huber)
 prior_window: 1024     # fit the prior on the newest 1024 transitions (docs/algorithm.md#resolved); null: the minibatch
 prior_weight_decay: 1.0e-4
+target_other_action: rho  # a'_-i in the critic target: rho (eq. 12) | buffer (the actual, as MASAC)
 frozen: false

@@ -1,6 +1,6 @@
 # @package _global_
 # The training recipe (docs/training.md#the-recipe): an outcome reward with potential-based
-# shaping, gamma 0.99, no gradient clipping, the others' velocities in the observations,
+# shaping, gamma 0.99, no gradient clipping, a Huber critic loss, the others' velocities in the observations,
 # jittered training starts, opponents drawn per game from the current learner, past
 # snapshots and scripted players, and the fixed-opponent panel during and after training.
 # Compose with a scenario and algorithm: rcmac-train +preset=hunt scenario=a algo=masac
@@ -18,9 +18,11 @@ algo:
   hunters:
     gamma: 0.99
     grad_clip: null
+    loss_function: smooth_l1
   evader:
     gamma: 0.99
     grad_clip: null
+    loss_function: smooth_l1
 train:
   play:
     hunters: {current: 0.8, pool: 0.1, scripted: {intercept: 0.05, pursuit: 0.05}}

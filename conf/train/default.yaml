@@ -15,3 +15,15 @@ progress: true
 num_threads: null
 stop_capture_rate: null     # stop when the last capture_window episodes' capture rate reaches this
 capture_window: 200
+# opponents and schedules (docs/training.md#opponents)
+play: {}                    # per group: {current, pool, scripted: {name: share}}, drawn per game
+snapshot_every_min: null    # policy snapshots (snapshots/, the opponents' pool) on this interval
+snapshot_every_batches: null
+pool_size: 10               # the newest snapshots a pool draws from
+group_updates: {}           # per group updates per batch (default updates_per_batch)
+freeze: {}                  # per group: stop learning once this share of the budget is used
+jump_start: {}              # per group: {policy, steps, until}: a scripted guide's first steps
+# the fixed-opponent panel during training (docs/training.md#the-panel)
+panel_every_min: null
+panel_episodes: 50          # games per scripted opponent and start
+panel_jitters: [0.0, 10.0]

@@ -179,10 +179,15 @@ class LearnerConfig:
     share_params: bool = True
     grad_clip: float | None = 10.0  # gradient-norm limit of every network (null: none)
     grad_clip_per_network: dict[str, float] = field(default_factory=dict)  # e.g. {actor: 1}
+    # the critic's regression loss: l2 (0.5 (Q - y)^2, eq. 11 as printed) or smooth_l1
+    # (Huber, delta 1: the +-100 outcomes' errors do not swamp the critic's steps)
+    loss_function: str = "l2"
     frozen: bool = False
 
     def __post_init__(self):
         check_learner_config(self)
+        if self.loss_function not in ("l2", "smooth_l1"):
+            raise ValueError(f"loss_function={self.loss_function!r}: one of l2, smooth_l1")
 
 
 @dataclass

@@ -63,7 +63,7 @@ class MADDPG(Algorithm):
                                 **net).to(device)
         actor = TensorDictModule(mu, in_keys=[(g, "observation")], out_keys=[(g, "action")])
         self.loss = DDPGLoss(actor, critic_module(spec, net, device), delay_actor=True,
-                             delay_value=True)
+                             delay_value=True, loss_function=cfg.loss_function)
         set_group_keys(self.loss, g)
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
         self.loss.to(device)

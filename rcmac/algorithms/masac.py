@@ -35,6 +35,7 @@ class MASACConfig(SoftLearnerConfig):
     """MASAC for one group: SAC with centralised twin critics (RCMAC without rho and P)."""
 
     name: str = "masac"
+    loss_function: str = "smooth_l1"  # torchrl SACLoss's default
 
 
 @register_algorithm
@@ -61,7 +62,8 @@ class MASAC(Algorithm):
                           else float(cfg.target_entropy))
         self.loss = SACLoss(actor, critic_module(spec, net, device), num_qvalue_nets=2,
                             alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
-                            target_entropy=target_entropy, delay_qvalue=True)
+                            target_entropy=target_entropy, delay_qvalue=True,
+                            loss_function=cfg.loss_function)
         set_group_keys(self.loss, g, action=(g, "action"))
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
         _ = self.loss.target_entropy  # SACLoss makes this buffer lazily: make it now, so that

@@ -28,7 +28,7 @@ from rcmac.modules import (
     TwinQCritic,
 )
 from rcmac.objectives import RCMACLoss
-from rcmac.objectives.rcmac import COMPETITOR_MODES, RHO_ACTIONS
+from rcmac.objectives.rcmac import COMPETITOR_MODES, RHO_ACTIONS, TARGET_OTHER_ACTIONS
 
 
 @dataclass
@@ -42,13 +42,17 @@ class RCMACConfig(SoftLearnerConfig):
     competitor_mode: str = "paper"  # paper | adversarial (the opponents' slice of rho)
     prior_window: int | None = 1024  # fit P on this many newest transitions (None: minibatch)
     prior_weight_decay: float = 1e-4
+    # a'_-i in the critic's target: rho (the paper, eq. 12) or buffer (the others' actual next
+    # joint action, as MASAC's target; the replay then stores it)
+    target_other_action: str = "rho"
 
     def __post_init__(self):
         super().__post_init__()
         if self.prior_window is not None and self.prior_window < 1:
             raise ValueError(f"prior_window={self.prior_window}: >= 1, or null for the minibatch")
         for key, allowed in (("rho_action", RHO_ACTIONS),
-                             ("competitor_mode", COMPETITOR_MODES)):
+                             ("competitor_mode", COMPETITOR_MODES),
+                             ("target_other_action", TARGET_OTHER_ACTIONS)):
             if getattr(self, key) not in allowed:
                 raise ValueError(f"{key}={getattr(self, key)!r}: one of {', '.join(allowed)}")
         if not self.prior_weight_decay >= 0:
@@ -76,8 +80,11 @@ class RCMAC(Algorithm):
             alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
             target_entropy=cfg.target_entropy, rho_action=cfg.rho_action,
             competitor_mode=cfg.competitor_mode, opponent_mask=spec.opponent_mask,
-            prior_in_forward=cfg.prior_window is None,
+            prior_in_forward=cfg.prior_window is None, loss_function=cfg.loss_function,
+            target_other_action=cfg.target_other_action,
         ).to(device)
+        # the buffer's next a'_-i for the target: the replay adds it (as for MASAC)
+        self.needs_next_other_action = cfg.target_other_action == "buffer"
         self.target_updater = FusedSoftUpdate(self.loss, tau=cfg.tau)
         self.policy = RCMACPolicy(actor, competitor, group=spec.group)
         self.learns = not cfg.frozen

@@ -34,7 +34,8 @@ __all__ = ["COMPETITOR_MODES", "RHO_ACTIONS", "RCMACLoss"]
 
 RHO_ACTIONS = ("fresh", "buffer")
 COMPETITOR_MODES = ("paper", "adversarial")
-_LOSS_FUNCTIONS = ("l2", "smooth_l1")
+LOSS_FUNCTIONS = ("l2", "smooth_l1")
+TARGET_OTHER_ACTIONS = ("rho", "buffer")
 _REDUCTIONS = ("mean", "sum")
 
 
@@ -182,6 +183,10 @@ class RCMACLoss(LossModule):
             Set ``False`` to fit the prior on a separate window of recent transitions by
             calling :meth:`prior_loss` on that batch (docs/algorithm.md#resolved). Default ``True``.
         reduction ("mean" | "sum"): over batch and agents. Default ``"mean"``.
+        target_other_action ("rho" | "buffer"): :math:`\hat a'_{-i}` of eq. 12 drawn from rho
+            (the paper), or the others' actual next joint action ``("next", other_action)``
+            (as MASAC's target; eq. 12 then has no :math:`\beta` term, nothing being drawn
+            from rho). Default ``"rho"``.
 
     Returns (``forward``): a TensorDict with ``loss_qvalue``, ``loss_actor``,
     ``loss_competitor``, ``loss_prior`` (if ``prior_in_forward``), ``loss_alpha`` (if alpha
@@ -296,12 +301,14 @@ class RCMACLoss(LossModule):
         delay_qvalue: bool = True,
         prior_in_forward: bool = True,
         reduction: str = "mean",
+        target_other_action: str = "rho",
     ) -> None:
         super().__init__()
         for name, value, allowed in (
             ("rho_action", rho_action, RHO_ACTIONS),
             ("competitor_mode", competitor_mode, COMPETITOR_MODES),
-            ("loss_function", loss_function, _LOSS_FUNCTIONS),
+            ("loss_function", loss_function, LOSS_FUNCTIONS),
+            ("target_other_action", target_other_action, TARGET_OTHER_ACTIONS),
             ("reduction", reduction, _REDUCTIONS),
         ):
             if value not in allowed:
@@ -316,6 +323,7 @@ class RCMACLoss(LossModule):
         self.rho_action = rho_action
         self.competitor_mode = competitor_mode
         self.loss_function = loss_function
+        self.target_other_action = target_other_action
         self.reduction = reduction
         self.prior_in_forward = bool(prior_in_forward)
         self.delay_qvalue = bool(delay_qvalue)
@@ -523,6 +531,8 @@ class RCMACLoss(LossModule):
             data["next_state"] = td.get(_next(k.state))
             data["reward"] = _per_agent(td.get(_next(k.reward)), data["observation"])
             data["terminated"] = _per_agent(td.get(_next(k.terminated)), data["observation"])
+            if self.target_other_action == "buffer":
+                data["next_other_action"] = td.get(_next(k.other_action))
         return data
 
     def _noise_for(self, data: Mapping[str, Tensor]) -> dict[str, Tensor]:
@@ -541,6 +551,14 @@ class RCMACLoss(LossModule):
     def _soft_target(self, data, noise, alpha: Tensor, terminated: Tensor) -> Tensor:
         """``y = r + gamma (1 - terminated) Vbar(s')`` (eq. 11-12), without gradient."""
         next_obs, next_state = data["next_observation"], data["next_state"]
+        if self.target_other_action == "buffer":  # the others' actual a'_-i, as MASAC's target
+            other = data["next_other_action"]
+            pi = self._pi(next_obs, other, noise["next_actor"], detach=True)
+            q_next = self._min_q(next_state, pi.action, other, detach=True,
+                                 target=self.delay_qvalue)
+            v_next = q_next - alpha * pi.log_prob  # nothing drawn from rho: no log rho - log P
+            bootstrap = torch.where(terminated, torch.zeros_like(v_next), v_next)
+            return data["reward"] + self.gamma * bootstrap
         rho = self._rho(next_obs, noise["next_competitor"], detach=True)  # â'_-i ~ rho(.|o')
         log_ratio, _ = self._log_ratio(next_obs, rho)
         pi = self._pi(next_obs, rho.action, noise["next_actor"], detach=True)  # a'_i ~ pi
