@@ -1,6 +1,11 @@
 """Checkpoints: written atomically, found in run folders, read with errors that name the file.
 
-A checkpoint is one ``torch.save`` file holding a dict with a ``format_version``. A run
+A checkpoint is one ``torch.save`` file holding a dict with a ``format_version``. It is
+read with ``torch.load(weights_only=True)`` and an explicit allowlist of the few types
+rcmac writes besides tensors and plain containers (:data:`ALLOWED_GLOBALS`: the NumPy RNG
+state and TensorDicts); before that, the file's pickle is scanned without running it, and
+a file naming anything else is refused by name: nothing from a checkpoint file is ever
+executed. A run
 folder of ``rcmac-train`` keeps them in ``checkpoints/`` (``final.pt`` at the end,
 ``latest.pt`` the newest). Everything that reads checkpoints (evaluation, resume, warm
 starts) goes through :func:`load_checkpoint`, :func:`find_checkpoint` and
@@ -9,9 +14,13 @@ starts) goes through :func:`load_checkpoint`, :func:`find_checkpoint` and
 
 from __future__ import annotations
 
+import errno
 import os
+import pickle
 import shutil
+import stat
 import tempfile
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -26,6 +35,41 @@ RESUME_KEYS = ("rng", "env", "buffers", "tracker", "log_rows")
 
 class CheckpointError(RuntimeError):
     """A checkpoint is missing, truncated or incompatible."""
+
+
+def _allowed_globals() -> list:
+    """The non-tensor types a checkpoint of rcmac may hold (beyond what torch's weights-only
+    loader accepts anyway): the NumPy RNG state (an ndarray) and TensorDicts (the replay,
+    the collector's current step)."""
+    import numpy as np
+    from tensordict import TensorDict
+    from tensordict._reductions import _make_td
+
+    core = getattr(np, "_core", None) or np.core
+    return [core.multiarray._reconstruct, np.ndarray, np.dtype,
+            type(np.dtype("uint32")), TensorDict, _make_td]
+
+
+def _global_name(obj) -> str:
+    return f"{obj.__module__}.{obj.__qualname__}"
+
+
+def _check_globals(path: Path) -> None:
+    """Refuse a file whose pickle names a global outside the allowlist, by scanning it
+    (nothing is unpickled or run)."""
+    try:
+        found = torch.serialization.get_unsafe_globals_in_checkpoint(path)
+    except Exception as err:
+        raise CheckpointError(f"{path}: cannot be read as a checkpoint (truncated or not a "
+                              f"torch file): {type(err).__name__}: {err}") from err
+    allowed = {_global_name(g) for g in _allowed_globals()}
+    # numpy 1 spells its core module without the underscore
+    allowed |= {n.replace("numpy._core.", "numpy.core.") for n in allowed}
+    bad = sorted(set(found) - allowed)
+    if bad:
+        raise CheckpointError(
+            f"{path}: refused: it names {', '.join(bad)}, which rcmac never writes into a "
+            "checkpoint (loading it could run code); nothing from it was run")
 
 
 def save_checkpoint(state: dict[str, Any], path: str | Path) -> Path:
@@ -74,11 +118,27 @@ def load_checkpoint(path: str | Path, map_location="cpu",
     :class:`CheckpointError` naming the file and what is wrong. ``state["path"]`` is the
     file read."""
     path = find_checkpoint(path, prefer)
+    unreadable = f"{path}: cannot be read as a checkpoint (truncated or not a torch file)"
     try:
-        state = torch.load(path, map_location=map_location, weights_only=False)
+        mode = path.stat().st_mode
+        if not stat.S_ISREG(mode):
+            raise CheckpointError(f"{path}: not a regular file (a device, pipe or socket); "
+                                  "pass a checkpoint file or a run folder")
+        zipped = zipfile.is_zipfile(path)
+    except OSError as err:
+        raise CheckpointError(f"{path}: cannot be read: {err.strerror or err}") from err
+    if not zipped:  # the legacy (pickle-only) torch format is refused unread
+        raise CheckpointError(f"{unreadable}: not a zip archive")
+    _check_globals(path)
+    try:
+        with torch.serialization.safe_globals(_allowed_globals()):
+            state = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as err:
+        raise CheckpointError(f"{path}: refused by the weights-only loader (it holds "
+                              f"something rcmac never writes): {str(err).splitlines()[0]}"
+                              ) from err
     except Exception as err:
-        raise CheckpointError(f"{path}: cannot be read as a checkpoint (truncated or not a "
-                              f"torch file): {type(err).__name__}: {err}") from err
+        raise CheckpointError(f"{unreadable}: {type(err).__name__}: {err}") from err
     if not isinstance(state, dict) or "format_version" not in state:
         raise CheckpointError(f"{path}: not an rcmac checkpoint (no format_version)")
     if state["format_version"] not in READABLE_VERSIONS:

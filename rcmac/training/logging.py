@@ -4,13 +4,19 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import warnings
 from pathlib import Path
 from typing import Any
 
 
 class CSVWriter:
-    """Appends rows to a CSV file; new columns are added by rewriting the header."""
+    """Appends rows to a CSV file; new columns are added by rewriting the header.
+
+    Every rewrite (a resume dropping the rows after its checkpoint, a header that grows)
+    goes through a temporary file in the same folder and an atomic rename: an interrupt at
+    any moment leaves the old file or the new one, never a cut one.
+    """
 
     def __init__(self, path: Path):
         self.path = Path(path)
@@ -33,22 +39,33 @@ class CSVWriter:
             reader = csv.DictReader(f)
             self.fields = list(reader.fieldnames or [])
             self.rows = [dict(r) for _, r in zip(range(n_rows), reader, strict=False)]
+            more = next(reader, None) is not None
         if len(self.rows) < n_rows:
             raise ValueError(f"{self.path}: {len(self.rows)} rows, the checkpoint counts {n_rows}")
-        with self.path.open("w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=self.fields)
-            w.writeheader()
-            w.writerows(self.rows)
+        if more:  # rows written after the checkpoint: dropped (atomically)
+            self._rewrite()
+
+    def _rewrite(self) -> None:
+        """The whole file from ``self.rows``, replaced atomically."""
+        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        try:
+            with tmp.open("w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=self.fields)
+                w.writeheader()
+                w.writerows(self.rows)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
 
     def write(self, row: dict[str, Any]) -> None:
         self.rows.append(row)
         new = [k for k in row if k not in self.fields]
         if new or not self.path.exists():
             self.fields += new
-            with self.path.open("w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=self.fields)
-                w.writeheader()
-                w.writerows(self.rows)
+            self._rewrite()
         else:
             with self.path.open("a", newline="") as f:
                 csv.DictWriter(f, fieldnames=self.fields).writerow(row)
