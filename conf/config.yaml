@@ -16,7 +16,7 @@ run_dir: ${hydra:runtime.output_dir}
 
 hydra:
   run:
-    dir: runs/${now:%Y-%m-%d_%H-%M-%S}_${scenario.name}
+    dir: runs/${now:%Y-%m-%d_%H-%M-%S}_${scenario.name}_${rcmac.pid:}
   sweep:
     dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}

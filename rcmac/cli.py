@@ -142,7 +142,11 @@ def _drop_empty_hydra_dir() -> None:
         out = Path(HydraConfig.get().runtime.output_dir)
     except (ValueError, AttributeError):
         return
-    if out.is_dir() and {p.name for p in out.iterdir()} <= {".hydra", "cli.log",
+    from rcmac.training.rundir import LOCK_NAME, held_elsewhere
+
+    if held_elsewhere(out):  # another run's folder (this one was refused): never touched
+        return
+    if out.is_dir() and {p.name for p in out.iterdir()} <= {".hydra", "cli.log", LOCK_NAME,
                                                             f"{HydraConfig.get().job.name}.log"}:
         shutil.rmtree(out, ignore_errors=True)
 

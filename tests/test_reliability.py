@@ -122,3 +122,74 @@ def test_an_interrupted_log_rewrite_keeps_the_history(tmp_path, monkeypatch):
     w.truncate(500)  # the next resume works
     assert len(list(csv.DictReader(path.open()))) == 500
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+# ------------------------------------------------------- 3. one owner per run folder
+HOLD = ("import sys, time; from rcmac.training.rundir import claim_run_dir; "
+        "claim_run_dir(sys.argv[1], fresh=False); print('held', flush=True); time.sleep(600)")
+
+
+def _holder(folder: Path) -> subprocess.Popen:
+    """Another process that owns ``folder`` (as a run training in it would)."""
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(folder)], stdout=subprocess.PIPE,
+                            text=True, cwd=ROOT)
+    assert proc.stdout.readline().strip() == "held"
+    return proc
+
+
+def _copy(finished, dest: Path) -> Path:
+    import shutil
+
+    shutil.copytree(finished, dest, ignore=shutil.ignore_patterns(".rcmac.lock"))
+    return dest
+
+
+def test_a_folder_in_use_is_refused_for_a_new_run_and_a_resume(finished, tmp_path):
+    from rcmac.training.config import ConfigError
+
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    run = _copy(finished, tmp_path / "running")
+    holders = [_holder(busy), _holder(run)]
+    try:
+        with pytest.raises(ConfigError, match=rf"in use by pid {holders[0].pid} on "):
+            run_training(compose_cfg(busy, *SMALL))
+        assert sorted(p.name for p in busy.iterdir()) == [".rcmac.lock"]  # nothing written
+        rows = (run / "metrics" / "episodes.csv").read_bytes()
+        with pytest.raises(ConfigError, match=rf"in use by pid {holders[1].pid} .*resume"):
+            run_training(compose_cfg(tmp_path / "h", f"resume={run}"))
+        assert (run / "metrics" / "episodes.csv").read_bytes() == rows
+    finally:
+        for p in holders:
+            p.kill()
+            p.wait()
+    # the owner died (SIGKILL): its lock is stale and the resume goes on
+    summary = run_training(compose_cfg(tmp_path / "h", f"resume={run}"))
+    assert summary["episodes"] == 4 and (run / "eval" / "summary.json").exists()
+    assert (run / ".rcmac.lock").read_text() == ""  # released when the run ended
+
+
+def test_a_fresh_run_never_replaces_a_finished_one(finished, tmp_path):
+    run = _copy(finished, tmp_path / "done")
+    before = (run / "checkpoints" / "final.pt").read_bytes()
+    rows = (run / "metrics" / "episodes.csv").read_bytes()
+    proc = cli("train", "scenario=b", "env.num_envs=4", "seed=5", f"hydra.run.dir={run}")
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    line = proc.stderr.strip().splitlines()[-1]
+    assert line == (f"rcmac-train: {run}: already holds a run (checkpoints, metrics, "
+                    f"config.yaml); continue it with rcmac-train resume={run}, or start the "
+                    "new run in another folder (hydra.run.dir=...)")
+    assert (run / "checkpoints" / "final.pt").read_bytes() == before
+    assert (run / "metrics" / "episodes.csv").read_bytes() == rows
+
+
+def test_default_run_folders_differ_for_jobs_started_in_the_same_second(tmp_path):
+    code = ("from hydra import compose, initialize_config_dir; from rcmac.cli import CONF_DIR\n"
+            "with initialize_config_dir(config_dir=CONF_DIR, version_base='1.3'):\n"
+            "    c = compose('config', return_hydra_config=True)\n"
+            "print(c.hydra.run.dir)")
+    procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
+                              cwd=ROOT) for _ in range(2)]
+    dirs = [p.communicate(timeout=120)[0].strip() for p in procs]
+    assert all(d.startswith("runs/") for d in dirs) and dirs[0] != dirs[1]
+    assert all(d.endswith(f"_A_{p.pid}") for d, p in zip(dirs, procs, strict=True))

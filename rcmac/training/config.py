@@ -192,11 +192,16 @@ def register_configs() -> None:
     """The schemas, and a config for every entry-point plugin algorithm: ``algo=<name>``
     (both groups) and ``agent@algo.<group>=<name>`` (one group) then work like the built-in
     ones, with the plugin's config dataclass as the schema."""
+    import os
+
+    from omegaconf import OmegaConf
+
+    # ${rcmac.pid:} in the default run folder names: two jobs started in the same second
+    # (for s in 0 1; do rcmac-train seed=$s & done) get two folders
+    OmegaConf.register_new_resolver("rcmac.pid", os.getpid, replace=True)
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
     cs.store(name="eval_schema", node=EvalJobConfig)
-    from omegaconf import OmegaConf
-
     from rcmac.algorithms import load_plugins
 
     for name, cls in load_plugins().items():

@@ -42,6 +42,7 @@ from rcmac.training.replay import (
     make_buffer,
     sample_newest,
 )
+from rcmac.training.rundir import claim_run_dir
 
 
 class TrainingInterrupted(RuntimeError):
@@ -123,6 +124,8 @@ class Trainer:
         c = self.cfg
         self.run_dir = Path(run_dir if run_dir is not None else c.run_dir).resolve()
         self.run_dir.mkdir(parents=True, exist_ok=True)
+        # one owner per folder: refuses a folder in use, or a fresh run over another run
+        self.release_run_dir = claim_run_dir(self.run_dir, fresh=resume is None, owner=self)
         if c.train.num_threads:
             torch.set_num_threads(int(c.train.num_threads))
         seed_everything(int(c.seed))
