@@ -182,16 +182,36 @@ def train(cfg: DictConfig) -> float:
 @hydra.main(config_path=CONF_DIR, config_name="eval", version_base="1.3")
 def evaluate(cfg: DictConfig) -> float:
     """``rcmac-eval checkpoint=PATH episodes=500 [evader=potential]``."""
+    from omegaconf import OmegaConf
+
     from rcmac.evaluation.evaluate import evaluate_checkpoint
 
+    def fail(message: str) -> None:
+        print(f"rcmac-eval: {message}", file=sys.stderr)
+        sys.exit(2)
+
+    from omegaconf.errors import MissingMandatoryValue
+
+    try:  # the values (and the device) before the checkpoint is read
+        OmegaConf.to_object(cfg)
+    except MissingMandatoryValue:
+        fail("checkpoint: missing; rcmac-eval checkpoint=RUN_DIR_OR_FILE")
+    except ValueError as err:
+        fail(str(err).splitlines()[0])
     try:
         summary = evaluate_checkpoint(
             cfg.checkpoint, episodes=cfg.episodes, out_dir=cfg.out_dir, device=cfg.device,
             deterministic=cfg.deterministic, hunters=cfg.hunters, evader=cfg.evader,
             trajectories=cfg.trajectories, seed=cfg.seed)
     except CheckpointError as err:
-        print(f"rcmac-eval: {err}", file=sys.stderr)
-        sys.exit(2)
+        fail(str(err))
+    except OSError as err:  # an unreadable or read-only folder
+        where = err.filename or cfg.checkpoint
+        fail(f"{where}: {err.strerror or err}; check its permissions, or write elsewhere "
+             "with out_dir=...")
+    except (KeyError, RuntimeError) as err:  # weights or groups that do not fit the config
+        fail(f"{cfg.checkpoint}: does not fit the config stored in it ({type(err).__name__}: "
+             f"{str(err).splitlines()[0][:300]})")
     print(json.dumps({k: summary[k] for k in ("episodes", "capture_rate", "escape_rate",
                                               "collision_rate", "timeout_rate",
                                               "mean_steps_to_capture")}, indent=2))

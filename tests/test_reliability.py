@@ -193,3 +193,74 @@ def test_default_run_folders_differ_for_jobs_started_in_the_same_second(tmp_path
     dirs = [p.communicate(timeout=120)[0].strip() for p in procs]
     assert all(d.startswith("runs/") for d in dirs) and dirs[0] != dirs[1]
     assert all(d.endswith(f"_A_{p.pid}") for d, p in zip(dirs, procs, strict=True))
+
+
+# ------------------------------------------- 5, 6. NaN/inf and eval.* before training
+@pytest.mark.parametrize("override, message", [
+    ("scenario.evader_start=[nan,nan,nan]", "scenario.evader_start=[nan, nan, nan]: must be "
+                                            "a finite number"),
+    ("scenario.hunter_starts=[[nan,1.0,1.0]]", "scenario.hunter_starts=[[nan, 1.0, 1.0]]"),
+    ("scenario.hunter_v_max=nan", "scenario.hunter_v_max=nan: must be a finite number"),
+    ("scenario.evader_v_max=inf", "scenario.evader_v_max=inf: must be a finite number"),
+    ("scenario.start_jitter=nan", "scenario.start_jitter=nan"),
+    ("scenario.start_jitter=inf", "scenario.start_jitter=inf"),
+    ("scenario.random_margin=nan", "scenario.random_margin=nan"),
+    ("env.game.dt=inf", "env.game.dt=inf: must be a finite number"),
+    ("env.game.box=[inf,inf,inf]", "env.game.box=[inf, inf, inf]"),
+    ("env.reward.finish_capture=nan", "env.reward.finish_capture=nan"),
+    ("env.reward.detect_radius=nan", "env.reward.detect_radius=nan"),
+    ("env.reward.hunter_terms.finish=inf", "env.reward.hunter_terms.finish=inf"),
+    ("env.reward.detect_radius=inf", None),  # inf means "always detected": the default
+    ("algo.hunters.lr=nan", "algo.hunters.lr=nan: must be a finite number"),
+    ("algo.hunters.grad_clip=nan", "algo.hunters.grad_clip=nan"),
+    ("algo.evader.alpha_init=nan", "algo.evader.alpha_init=nan"),
+    ("algo.hunters.beta=inf", "algo.hunters.beta=inf"),
+    ("train.max_minutes=nan", "train.max_minutes=nan"),
+    ("train.max_minutes=inf", "train.max_minutes=inf: must be a finite number (null: no limit)"),
+    ("train.checkpoint_every_min=nan", "train.checkpoint_every_min=nan"),
+    ("train.stop_capture_rate=nan", "train.stop_capture_rate=nan"),
+    ("logger.init_timeout_s=nan", "logger.init_timeout_s=nan"),
+    ("eval.hunters=foo", "eval.hunters='foo': the scripted hunters are intercept, pursuit"),
+    ("eval.evader=foo", "eval.evader='foo': the scripted evader are potential, straight"),
+    ("eval.seed=-1", "eval.seed=-1: must be in [0, 2**63)"),
+    ("seed=99999999999999999999", "seed=99999999999999999999: must be in [0, 2**63)"),
+])
+def test_nan_inf_and_eval_values_are_refused_before_training(tmp_path, override, message):
+    from rcmac.training.config import ConfigError, validate_config
+
+    cfg = compose_cfg(tmp_path, override)
+    if message is None:
+        validate_config(cfg)
+        return
+    with pytest.raises(ConfigError) as info:
+        validate_config(cfg)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_dataclasses_refuse_nan_and_inf_when_built_from_python():
+    import math
+
+    from rcmac.algorithms import parse_algo_config
+    from rcmac.envs.params import GameParams, RewardParams
+
+    with pytest.raises(ValueError, match="dt=inf: must be a finite number"):
+        GameParams(dt=math.inf)
+    with pytest.raises(ValueError, match="detect_radius=nan"):
+        RewardParams(detect_radius=math.nan)
+    with pytest.raises(ValueError, match="exploration_sigma=nan"):
+        parse_algo_config({"name": "maddpg", "exploration_sigma": math.nan}, "hunters")
+
+
+def test_rcmac_eval_checks_its_values_before_reading_the_checkpoint(tmp_path):
+    for args, line in [
+        (["episodes=0"], "rcmac-eval: episodes=0: must be >= 1 (test episodes)"),
+        (["evader=foo"], "rcmac-eval: evader='foo': the scripted evader are potential, "
+                         "straight (or null: the learned ones)"),
+        (["device=cuda:3"], "rcmac-eval: device='cuda:3': no CUDA device is available here; "
+                            "use cpu"),
+    ]:
+        if torch.cuda.is_available() and args == ["device=cuda:3"]:
+            continue
+        proc = cli("evaluate", f"checkpoint={tmp_path / 'nothing.pt'}", *args)
+        assert proc.returncode == 2 and proc.stderr.strip().splitlines()[-1] == line, \
+            proc.stderr[-2000:]

@@ -203,6 +203,12 @@ class SoftLearnerConfig(LearnerConfig):
 def check_learner_config(cfg) -> None:
     """The range checks every gradient-based learner's config shares (``lr``, ``gamma``,
     ``tau``, ``num_cells``, ``grad_clip``); :class:`LearnerConfig` calls it."""
+    from dataclasses import is_dataclass
+
+    from rcmac.envs.params import check_finite
+
+    if is_dataclass(cfg):
+        check_finite(cfg)
     if not cfg.lr > 0:
         raise ValueError(f"lr={cfg.lr}: must be > 0")
     if not 0 < cfg.gamma <= 1:

@@ -13,7 +13,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from rcmac.envs.auv_hunt import AUVHuntEnv
-from rcmac.envs.params import GameParams, RewardParams
+from rcmac.envs.params import GameParams, RewardParams, check_finite
 from rcmac.envs.scenarios import get_scenario
 
 
@@ -37,6 +37,7 @@ class ScenarioConfig:
     def __post_init__(self):
         from rcmac.envs.scenarios import SCENARIOS
 
+        check_finite(self, "scenario.")
         if str(self.name).upper() not in {s.upper() for s in SCENARIOS}:
             raise ValueError(f"scenario.name={self.name!r}: one of {', '.join(SCENARIOS)}")
         if self.n_hunters is not None and self.n_hunters < 1:

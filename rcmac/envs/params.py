@@ -9,6 +9,37 @@ import math
 from dataclasses import dataclass, field
 
 
+def nonfinite(value):
+    """The first NaN or infinite float in ``value`` (a number, or lists, tuples and dicts of
+    them), or None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return value
+    if isinstance(value, (list, tuple)):
+        value = list(value)
+    elif isinstance(value, dict):
+        value = list(value.values())
+    else:
+        return None
+    for v in value:
+        bad = nonfinite(v)
+        if bad is not None:
+            return bad
+    return None
+
+
+def check_finite(obj, prefix: str = "", allow_inf: tuple[str, ...] = ()) -> None:
+    """Raise ``ValueError`` naming the first field of the dataclass ``obj`` that holds NaN or
+    inf (a comparison such as ``x > 0`` lets NaN through). ``allow_inf``: fields where an
+    infinite value means something (never NaN)."""
+    from dataclasses import fields
+
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        bad = nonfinite(v)
+        if bad is not None and (math.isnan(bad) or f.name not in allow_inf):
+            raise ValueError(f"{prefix}{f.name}={v}: must be a finite number")
+
+
 @dataclass
 class GameParams:
     """Everything about the world, the vehicles and the capture rules.
@@ -48,6 +79,7 @@ class GameParams:
     def __post_init__(self) -> None:
         self.box = tuple(float(b) for b in self.box)
         self.target = tuple(float(t) for t in self.target)
+        check_finite(self, "invalid game parameters: ")
         problems = []
         if len(self.box) != 3 or min(self.box) <= 0:
             problems.append(f"box={self.box}: three positive extents (m)")
@@ -108,9 +140,10 @@ class RewardParams:
     )
 
     def __post_init__(self) -> None:
+        check_finite(self, "reward: ", allow_inf=("detect_radius",))  # inf: always detected
         if self.holding_near > self.holding_far:
             raise ValueError(
                 f"reward: holding_near={self.holding_near} must be <= holding_far={self.holding_far}"
             )
-        if self.detect_radius <= 0:
+        if not self.detect_radius > 0:
             raise ValueError(f"reward: detect_radius={self.detect_radius} must be > 0")

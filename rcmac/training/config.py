@@ -8,6 +8,7 @@ schema when the algorithm is built (:func:`rcmac.algorithms.parse_algo_config`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,6 +16,7 @@ from hydra.core.config_store import ConfigStore
 
 from rcmac.envs.config import EnvConfig, ScenarioConfig
 from rcmac.envs.groups import GROUPS
+from rcmac.envs.params import check_finite, nonfinite
 
 
 @dataclass
@@ -42,6 +44,7 @@ class TrainConfig:
     capture_window: int = 200  # episodes in that rate (counted from capture_window // 4 on)
 
     def __post_init__(self):
+        check_finite(self, "train.")  # (null, not inf, means "no limit")
         if self.stop_capture_rate is not None and not 0 < self.stop_capture_rate <= 1:
             raise ValueError(f"train.stop_capture_rate={self.stop_capture_rate}: must be in "
                              "(0, 1], or null")
@@ -88,6 +91,21 @@ class EvalConfig:
             if getattr(self, name) < (0 if name == "trajectories" else 1):
                 raise ValueError(f"eval.{name}={getattr(self, name)}: must be >= "
                                  f"{0 if name == 'trajectories' else 1}")
+        check_eval_choices(self, "eval.")
+
+
+def check_eval_choices(cfg, prefix: str) -> None:
+    """The scripted players named by ``cfg.hunters`` / ``cfg.evader`` exist and the seed is a
+    valid one: checked before training, not after it."""
+    from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES
+
+    for name, table in (("hunters", HUNTER_POLICIES), ("evader", EVADER_POLICIES)):
+        v = getattr(cfg, name)
+        if v is not None and v not in table:
+            raise ValueError(f"{prefix}{name}={v!r}: the scripted {name} are "
+                             f"{', '.join(sorted(table))} (or null: the learned ones)")
+    if not 0 <= cfg.seed < 2**63:
+        raise ValueError(f"{prefix}seed={cfg.seed}: must be in [0, 2**63)")
 
 
 @dataclass
@@ -103,6 +121,7 @@ class LoggerConfig:
     init_timeout_s: float = 30.0  # give up on wandb (and log CSV only) after this long
 
     def __post_init__(self):
+        check_finite(self, "logger.")
         if self.init_timeout_s <= 0:
             raise ValueError(f"logger.init_timeout_s={self.init_timeout_s}: must be > 0")
         if self.backend not in ("csv", "wandb"):
@@ -141,6 +160,16 @@ class EvalJobConfig:
     out_dir: str | None = None  # default: <run>/eval next to the checkpoint's run
     device: str = "cpu"
 
+    def __post_init__(self):
+        from rcmac.envs.config import check_device
+
+        if self.episodes < 1:
+            raise ValueError(f"episodes={self.episodes}: must be >= 1 (test episodes)")
+        if self.trajectories < 0:
+            raise ValueError(f"trajectories={self.trajectories}: must be >= 0")
+        check_eval_choices(self, "")
+        check_device(self.device, "device")
+
 
 class ConfigError(ValueError):
     """A config value is wrong: the message names the key, the value and what is allowed."""
@@ -171,6 +200,7 @@ def validate_config(cfg) -> None:
                     msg = f"{key}.{msg[len(prefix):]}"
             raise ConfigError(msg if msg.startswith(key) else f"{key}: {msg}") from err
 
+    check_finite_everywhere(cfg)
     check("env.game", lambda: OmegaConf.to_object(cfg.env.game),
           strip=("invalid game parameters: ",))
     check("env.reward", lambda: OmegaConf.to_object(cfg.env.reward), strip=("reward: ",))
@@ -178,14 +208,43 @@ def validate_config(cfg) -> None:
         check(key, lambda k=key: OmegaConf.to_object(cfg[k]))
     check("scenario", lambda: make_scenario(cfg.scenario))
     check("device", lambda: check_device(cfg.device, "device"))
-    if int(cfg.seed) < 0:
-        raise ConfigError(f"seed={cfg.seed}: must be >= 0")
+    if not 0 <= int(cfg.seed) < 2**63:
+        raise ConfigError(f"seed={cfg.seed}: must be in [0, 2**63)")
     algo = OmegaConf.to_container(cfg.algo, resolve=True)
     for group in GROUPS:
         if group not in algo:
             raise ConfigError(f"algo.{group} is missing: give each group an algorithm (e.g. "
                               f"algo=rcmac, or agent@algo.{group}=maddpg)")
         check(f"algo.{group}", lambda group=group: parse_algo_config(algo[group], group))
+
+
+#: keys where an infinite value means something (never NaN)
+INFINITE_OK = ("env.reward.detect_radius",)  # inf: the evader is always detected
+
+
+def check_finite_everywhere(cfg) -> None:
+    """Refuse NaN and inf in every float of every config group (plugin algorithms'
+    included), naming the key: ``x > 0`` and ``x < 0`` are both false for NaN, so the range
+    checks alone let it through."""
+    from omegaconf import OmegaConf
+
+    def walk(value, key):
+        if isinstance(value, dict):
+            for k, v in value.items():
+                walk(v, f"{key}.{k}" if key else str(k))
+            return
+        bad = nonfinite(value)
+        if bad is None or (key in INFINITE_OK and not math.isnan(bad)):
+            return
+        hint = " (null: no limit)" if key in ("train.max_minutes",) else ""
+        raise ConfigError(f"{key}={value}: must be a finite number{hint}")
+
+    for key in cfg:
+        if key in ("run_dir", "resume"):  # (paths: never numbers)
+            continue
+        node = cfg[key]
+        walk(OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node)
+             else node, str(key))
 
 
 def register_configs() -> None:
