@@ -75,18 +75,49 @@ def _check_globals(path: Path) -> None:
 def save_checkpoint(state: dict[str, Any], path: str | Path) -> Path:
     """Write ``state`` to ``path`` atomically (temporary file in the same folder, then rename)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        raise CheckpointError(_write_error(path, err)) from err
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())  # as any other output (mkstemp makes it 0600)
         with os.fdopen(fd, "wb") as f:
             torch.save({"format_version": FORMAT_VERSION, **state}, f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+    except (OSError, RuntimeError) as err:  # disk full, quota, permissions
+        Path(tmp).unlink(missing_ok=True)
+        raise CheckpointError(_write_error(path, err)) from err
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _write_error(path: Path, err: BaseException) -> str:
+    """One line naming the file and the cause of a failed checkpoint write."""
+    if isinstance(err, OSError) and err.errno == errno.ENOSPC:
+        cause = "no space left on the device"
+    elif isinstance(err, OSError) and err.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        cause = f"{err.strerror}; make the folder writable or choose another"
+    else:
+        cause = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"
+        try:
+            free = shutil.disk_usage(path.parent).free
+            cause += f"; {free / 2**20:.0f} MB free there (disk full?)"
+        except OSError:
+            pass
+    return (f"{path}: the checkpoint could not be written ({cause}); the previous checkpoint "
+            "is intact: free space (a run needs room for train.keep_checkpoints + 1 "
+            "checkpoints), then continue with rcmac-train resume=RUN")
 
 
 def find_checkpoint(path: str | Path, prefer: Sequence[str] = ("final", "latest")) -> Path:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -117,6 +118,34 @@ def run_training(cfg: DictConfig) -> dict:
     return summary
 
 
+class Stopped(BaseException):  # (like KeyboardInterrupt: no "except Exception" swallows it)
+    """SIGTERM or SIGINT outside the training loop (which checkpoints them itself)."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(signal.Signals(signum).name)
+
+
+def _stop_outside_training() -> None:
+    """SIGTERM/SIGINT raise :class:`Stopped` (the trainer puts its own handler in place
+    while it trains, and this one back after)."""
+    def handler(signum, frame):
+        raise Stopped(signum)
+
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        try:
+            signal.signal(sig, handler)
+        except ValueError:  # not the main thread
+            return
+
+
+def _run_dir(cfg: DictConfig) -> Path:
+    if cfg.get("resume"):
+        p = Path(cfg.resume)
+        return p if p.is_dir() else run_dir_of(p)
+    return Path(cfg.run_dir)
+
+
 def _fail(message: str, code: int) -> None:
     print(f"rcmac-train: {message}", file=sys.stderr)
     sys.exit(code)
@@ -164,8 +193,16 @@ def train(cfg: DictConfig) -> float:
 
     if _multirun():  # a sweep's launcher reports each job's error itself
         return float(run_training(cfg)["capture_rate"])
+    _stop_outside_training()
     try:
         return float(run_training(cfg)["capture_rate"])
+    except Stopped as err:  # a signal outside the training loop (the test episodes, ...)
+        run = _run_dir(cfg)
+        keep = ((run / "checkpoints" / "latest.pt").exists() and
+                f"; the checkpoints are intact\n  continue with: rcmac-train resume={run} "
+                "(it plays the test episodes again)")
+        _fail(f"stopped by {signal.Signals(err.signum).name} outside the training loop"
+              + (keep or "; nothing was trained yet"), 128 + err.signum)
     except (ConfigError, CheckpointError) as err:
         _drop_empty_hydra_dir()
         _fail(str(err), 2)

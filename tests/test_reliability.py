@@ -264,3 +264,111 @@ def test_rcmac_eval_checks_its_values_before_reading_the_checkpoint(tmp_path):
         proc = cli("evaluate", f"checkpoint={tmp_path / 'nothing.pt'}", *args)
         assert proc.returncode == 2 and proc.stderr.strip().splitlines()[-1] == line, \
             proc.stderr[-2000:]
+
+
+# ------------------------------------------------------ 7. signals outside the loop
+def test_sigterm_in_the_last_batch_stops_the_run(tmp_path, monkeypatch):
+    import signal
+
+    from rcmac.training.trainer import Trainer, TrainingInterrupted
+
+    cfg = compose_cfg(tmp_path, *SMALL, "train.episodes=100000", "train.max_frames=64",
+                      "train.checkpoint_every_min=null")
+    trainer = Trainer(cfg)
+    step = trainer._step
+
+    def last_batch(batch):
+        step(batch)
+        if trainer.counters["frames"] >= 64:  # the budget's last batch
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(trainer, "_step", last_batch)
+    with pytest.raises(TrainingInterrupted) as info:
+        trainer.train()
+    assert info.value.signum == signal.SIGTERM
+    assert info.value.checkpoint.name == "ckpt_00000004.pt"
+    assert not (tmp_path / "checkpoints" / "final.pt").exists()  # no test phase was played
+
+
+def test_sigterm_in_the_test_phase_says_how_to_finish(tmp_path):
+    import signal
+    import time
+
+    run = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from rcmac.cli import train; train()", *SMALL,
+         "scenario=b", "env.num_envs=4", "env.game.max_steps=30", "train.steps_per_batch=4",
+         "train.updates_per_batch=1", "train.batch_size=16", "train.warmup_frames=16",
+         "train.progress=false", "algo.hunters.num_cells=[16]", "algo.evader.num_cells=[16]",
+         "eval.episodes=400", "eval.scripted_opponents=true", f"hydra.run.dir={run}"],
+        stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, cwd=ROOT,
+        env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    final = run / "checkpoints" / "final.pt"
+    deadline = time.time() + 300
+    while not final.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.01)
+    assert proc.poll() is None, proc.stderr.read()[-2000:]
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
+    lines = err.strip().splitlines()
+    assert lines[-2] == ("rcmac-train: stopped by SIGTERM outside the training loop; the "
+                         "checkpoints are intact")
+    assert lines[-1] == (f"  continue with: rcmac-train resume={run} (it plays the test "
+                         "episodes again)")
+    assert not (run / "eval" / "summary.json").exists()
+    run_training(compose_cfg(tmp_path / "h", f"resume={run}"))  # ... which finishes it
+    assert (run / "eval" / "summary.json").exists()
+
+
+# --------------------------------------- 8, 9, 10. temp files, disk full, size and mode
+def test_temp_files_of_a_killed_write_are_removed_on_the_next_start(finished, tmp_path):
+    run = _copy(finished, tmp_path / "run")
+    orphans = [run / "checkpoints" / ".ckpt_00000002.pt.qbxfs93o.tmp",
+               run / "checkpoints" / ".latest.pt.4242.tmp",
+               run / "metrics" / ".episodes.csv.4242.tmp"]
+    for f in orphans:
+        f.write_bytes(b"\0" * 1000)
+    run_training(compose_cfg(tmp_path / "h", f"resume={run}"))
+    assert not any(f.exists() for f in orphans)
+
+
+def test_disk_full_names_the_file_and_the_cause(tmp_path, monkeypatch):
+    import errno
+
+    from rcmac.checkpoint import save_checkpoint
+
+    def full(obj, f, *a, **k):
+        f.write(b"x" * 100)
+        raise RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos 1224960 "
+                           "vs 1224848")
+
+    monkeypatch.setattr(torch, "save", full)
+    path = tmp_path / "checkpoints" / "ckpt_00000003.pt"
+    with pytest.raises(CheckpointError) as info:
+        save_checkpoint({"x": 1}, path)
+    msg = str(info.value)
+    assert msg.startswith(f"{path}: the checkpoint could not be written (") and "\n" not in msg
+    assert "MB free there (disk full?)" in msg and "previous checkpoint is intact" in msg
+
+    def no_space(obj, f, *a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(torch, "save", no_space)
+    with pytest.raises(CheckpointError, match="no space left on the device"):
+        save_checkpoint({"x": 1}, path)
+    assert list(path.parent.iterdir()) == []  # no temp file left behind
+
+
+def test_checkpoint_mode_follows_the_umask(tmp_path):
+    from rcmac.checkpoint import save_checkpoint
+
+    old = os.umask(0o022)
+    try:
+        path = save_checkpoint({"x": torch.zeros(2)}, tmp_path / "a.pt")
+        assert path.stat().st_mode & 0o777 == 0o644
+        os.umask(0o077)
+        path = save_checkpoint({"x": torch.zeros(2)}, tmp_path / "b.pt")
+        assert path.stat().st_mode & 0o777 == 0o600
+    finally:
+        os.umask(old)

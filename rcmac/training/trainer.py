@@ -321,7 +321,7 @@ class Trainer:
                     self._update_bar(bar, timed)
                     if self.counters["batches"] % t.log_every_batches == 0 or self._done():
                         self._finish_log(bar)
-                    if self._done():
+                    if self._done() and not stop:  # (a signal in the last batch: stop)
                         break
                     every_b, every_min = t.checkpoint_every_batches, t.checkpoint_every_min
                     if (stop or (every_b and self.counters["batches"] % every_b == 0) or
