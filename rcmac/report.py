@@ -84,21 +84,115 @@ def label_of(cfg: dict) -> str:
     return names[0] if names[0] == names[1] else f"hunters {names[0]} vs evader {names[1]}"
 
 
-def find_runs(root: str | Path) -> list[Run]:
-    """Every finished run folder under ``root`` (``config.yaml`` + ``eval/summary.json``)."""
-    runs = []
-    for summary_file in sorted(Path(root).rglob("eval/summary.json")):
-        path = summary_file.parent.parent
-        if not (path / "config.yaml").exists():
-            continue
+#: config keys that do not make a run another experiment (its seed aside)
+NOT_THE_EXPERIMENT = ("seed", "run_dir", "resume", "logger", "train.progress", "hydra",
+                      "eval.trajectories", "train.checkpoint_every_min",
+                      "train.checkpoint_every_batches", "train.keep_checkpoints",
+                      "train.log_every_batches")
+
+
+def _read_run(path: Path) -> Run:
+    """One finished run folder; ``ValueError`` naming the file that is wrong."""
+    def load_json(f: Path) -> dict:
+        try:
+            data = json.loads(f.read_text())
+        except (OSError, ValueError) as err:
+            raise ValueError(f"{f}: unreadable ({type(err).__name__}: {err})") from err
+        if not isinstance(data, dict):
+            raise ValueError(f"{f}: not a JSON object")
+        return data
+
+    try:
         cfg = OmegaConf.to_container(OmegaConf.load(path / "config.yaml"), resolve=False)
-        train_file = path / "metrics" / "train_summary.json"
-        runs.append(Run(
-            path=path, label=label_of(cfg), scenario=str(cfg["scenario"]["name"]).upper(),
-            seed=int(cfg.get("seed", 0)), cfg=cfg,
-            summary=json.loads(summary_file.read_text()),
-            train=json.loads(train_file.read_text()) if train_file.exists() else {}))
-    return runs
+        if not isinstance(cfg, dict):
+            raise ValueError("not a mapping")
+        scenario, seed = str(cfg["scenario"]["name"]).upper(), int(cfg.get("seed", 0))
+    except Exception as err:  # YAML errors, missing keys, ...
+        msg = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ValueError(f"{path / 'config.yaml'}: unreadable ({msg})") from err
+    summary = load_json(path / "eval" / "summary.json")
+    for key in ("capture_rate", "escape_rate"):
+        v = summary.get(key)
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+            raise ValueError(f"{path / 'eval' / 'summary.json'}: {key}={v!r} is not a number")
+    train_file = path / "metrics" / "train_summary.json"
+    return Run(path=path, label=label_of(cfg), scenario=scenario, seed=seed, cfg=cfg,
+               summary=summary, train=load_json(train_file) if train_file.exists() else {})
+
+
+def find_runs(root: str | Path, problems: list[str] | None = None) -> list[Run]:
+    """Every finished run folder under ``root`` (``config.yaml`` + ``eval/summary.json``).
+
+    A folder that cannot be read is skipped with a warning naming the file, an unfinished
+    one (``config.yaml`` but no ``eval/summary.json``) is listed; both go to ``problems``.
+    """
+    import warnings
+
+    problems = [] if problems is None else problems
+    runs = []
+    for cfg_file in sorted(Path(root).rglob("config.yaml")):
+        path = cfg_file.parent
+        if ".hydra" in path.parts or not (path / "metrics").exists() and \
+                not (path / "eval").exists():
+            continue  # Hydra's own copy, or not a run folder of rcmac-train
+        if not (path / "eval" / "summary.json").exists():
+            problems.append(f"{path}: unfinished (no eval/summary.json): not included; "
+                            f"finish it with rcmac-train resume={path}")
+            continue
+        try:
+            runs.append(_read_run(path))
+        except ValueError as err:
+            problems.append(f"{err}: run skipped")
+    for p in problems:
+        warnings.warn(p, stacklevel=2)
+    return _separate_experiments(runs, problems)
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{key}."))
+        else:
+            out[key] = json.dumps(v, sort_keys=True)
+    return out
+
+
+def experiment_of(cfg: dict) -> dict:
+    """The run's config without its seed and the keys that do not change the experiment."""
+    return {k: v for k, v in _flat(cfg).items()
+            if not any(k == n or k.startswith(n + ".") for n in NOT_THE_EXPERIMENT)}
+
+
+def _separate_experiments(runs: list[Run], problems: list[str]) -> list[Run]:
+    """Runs of one algorithm and scenario whose configs differ beyond the seed are never
+    pooled: each such group's label names the keys where it differs. A second run with the
+    same config and seed is not counted twice (it is listed in ``problems``)."""
+    import warnings
+
+    cells: dict[tuple[str, str], list[Run]] = defaultdict(list)
+    for r in runs:
+        cells[(r.label, r.scenario)].append(r)
+    kept = []
+    for rs in cells.values():
+        exps = [experiment_of(r.cfg) for r in rs]
+        keys = sorted({k for e in exps for k in e if any(e.get(k) != x.get(k) for x in exps)})
+        seen: dict[tuple, Run] = {}
+        for r, e in zip(rs, exps, strict=True):
+            if keys:
+                r.label = f"{r.label} [" + ", ".join(
+                    f"{k}={json.loads(e[k]) if k in e else None}" for k in keys) + "]"
+            ident = (r.label, r.seed)
+            if ident in seen:
+                msg = (f"{r.path}: the same config and seed {r.seed} as {seen[ident].path}: "
+                       "not counted twice")
+                problems.append(msg)
+                warnings.warn(msg, stacklevel=3)
+                continue
+            seen[ident] = r
+            kept.append(r)
+    return kept
 
 
 def _label_order(labels) -> list[str]:
@@ -303,7 +397,8 @@ def write_report(root: str | Path, out: str | Path | None = None,
                  command: str | None = None) -> Path:
     """Write ``report.md``, ``report.json`` and the figures; return the report's path."""
     root = Path(root)
-    runs = find_runs(root)
+    problems: list[str] = []
+    runs = find_runs(root, problems)
     if not runs:
         raise FileNotFoundError(f"{root}: no finished runs (folders with config.yaml and "
                                 "eval/summary.json) under it")
@@ -357,6 +452,8 @@ def write_report(root: str | Path, out: str | Path | None = None,
     for name, f in figs.items():
         if f is not None:
             md += [f"![{name}]({f.name})", ""]
+    if problems:
+        md += ["## Not included", "", *[f"- {p}" for p in problems], ""]
     md += ["## Runs", "", "| run | algorithm | scenario | seed | capture | escape | episodes |",
            "|---|---|---|---|---|---|---|"]
     for r in sorted(runs, key=lambda r: (r.scenario, labels.index(r.label), r.seed)):
@@ -368,8 +465,19 @@ def write_report(root: str | Path, out: str | Path | None = None,
     (out / "report.md").write_text("\n".join(md) + "\n")
     as_json = {f"{lab}|{s}": {k: (v.__dict__ if isinstance(v, MeanCI) else v)
                               for k, v in row.items()} for (lab, s), row in cells.items()}
-    (out / "report.json").write_text(json.dumps(as_json, indent=2))
+    (out / "report.json").write_text(json.dumps(_json_safe(as_json), indent=2))
     return out / "report.md"
+
+
+def _json_safe(obj):
+    """NaN and inf as null: strict JSON has neither."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -378,8 +486,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", help="where to write the report (default: SWEEP_DIR/report)")
     p.add_argument("--command", help="the command that made the runs, quoted in the report")
     args = p.parse_args(argv)
+    import warnings
+
     try:
-        path = write_report(args.sweep_dir, args.out, args.command)
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            path = write_report(args.sweep_dir, args.out, args.command)
+        for w in seen:
+            print(f"rcmac-report: {w.message}", file=sys.stderr)
     except FileNotFoundError as err:
         print(f"rcmac-report: {err}", file=sys.stderr)
         return 2

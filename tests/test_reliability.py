@@ -372,3 +372,49 @@ def test_checkpoint_mode_follows_the_umask(tmp_path):
         assert path.stat().st_mode & 0o777 == 0o600
     finally:
         os.umask(old)
+
+
+# ------------------------------------------------------------------ 4. rcmac-report
+def test_report_names_bad_folders_lists_unfinished_ones_and_never_pools_configs(tmp_path,
+                                                                              capsys):
+    import json
+
+    import yaml
+
+    from rcmac.report import main
+    from tests.test_report import fake_run
+
+    root = tmp_path / "sweep"
+    for i, seed in enumerate((0, 1)):
+        fake_run(root, f"a{i}", "rcmac", "A", seed, capture=0.5)
+    other = fake_run(root, "longer", "rcmac", "A", 0, capture=0.9)  # another budget
+    cfg = yaml.safe_load((other / "config.yaml").read_text())
+    cfg["train"]["episodes"] = 4000
+    (other / "config.yaml").write_text(yaml.safe_dump(cfg))
+    again = fake_run(root, "a0_again", "rcmac", "A", 0, capture=0.5)  # seed 0 once more
+    broken = {"cut": '{"capture_rate": 0.5, "esc', "list": "[]",
+              "null": json.dumps({"capture_rate": None, "escape_rate": 0.1})}
+    for name, text in broken.items():
+        run = fake_run(root, name, "rcmac", "A", 7, capture=0.5)
+        (run / "eval" / "summary.json").write_text(text)
+    bad_yaml = fake_run(root, "yaml", "rcmac", "A", 8, capture=0.5)
+    (bad_yaml / "config.yaml").write_text("seed: [1,\n  scenario: {")
+    unfinished = fake_run(root, "unfinished", "rcmac", "A", 9, capture=0.5)
+    (unfinished / "eval" / "summary.json").unlink()
+
+    assert main([str(root)]) == 0
+    err = capsys.readouterr().err
+    for name in broken:
+        assert f"{root / name / 'eval' / 'summary.json'}: " in err
+    assert f"{bad_yaml / 'config.yaml'}: unreadable" in err
+    assert f"{unfinished}: unfinished" in err
+    assert f"{again}: the same config and seed 0" in err
+    md = (root / "report" / "report.md").read_text()
+    assert "## Not included" in md and f"{unfinished}: unfinished" in md
+    table = md.split("## Test episodes against the learned opponent")[1].split("\n## ")[0]
+    rows = [ln for ln in table.splitlines() if ln.startswith("| A | rcmac")]
+    assert len(rows) == 2, rows  # the two budgets are two rows, never one mean
+    assert any("[train.episodes=1000] | 2 |" in r for r in rows)
+    assert any("[train.episodes=4000] | 1 |" in r for r in rows)
+    report = json.loads((root / "report" / "report.json").read_text())
+    assert sorted(v["seeds"] for v in report.values()) == [[0], [0, 1]]
