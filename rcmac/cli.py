@@ -211,6 +211,12 @@ def train(cfg: DictConfig) -> float:
         _fail(f"{err}\n  continue with: rcmac-train resume={run}", 128 + err.signum)
     except TrainingDiverged as err:
         _fail(str(err), 1)
+    except OSError as err:
+        if err.filename is None:
+            raise
+        # an unreadable or read-only folder, a full disk: the path and the cause
+        _fail(f"{err.filename}: {err.strerror or err}; check the folder's permissions and "
+              "free space", 2)
     finally:
         if cfg.get("resume"):
             _drop_empty_hydra_dir()  # the resumed run writes into its own folder

@@ -418,3 +418,25 @@ def test_report_names_bad_folders_lists_unfinished_ones_and_never_pools_configs(
     assert any("[train.episodes=4000] | 1 |" in r for r in rows)
     report = json.loads((root / "report" / "report.json").read_text())
     assert sorted(v["seeds"] for v in report.values()) == [[0], [0, 1]]
+
+
+# ----------------------------------------------------------- 11. one line, status 2
+def test_correct_integer_starts_are_accepted(tmp_path):
+    from rcmac.training.config import validate_config
+
+    validate_config(compose_cfg(tmp_path, "scenario=a", "scenario.hunter_starts=[[200,100,80]]",
+                                drop=("scenario",)))
+
+
+def test_a_deleted_log_or_a_pipe_is_one_line_not_a_traceback_or_a_hang(finished, tmp_path):
+    from rcmac.training.config import ConfigError
+
+    run = _copy(finished, tmp_path / "run")
+    (run / "metrics" / "train.csv").unlink()
+    with pytest.raises(ConfigError, match=r"train.csv: missing, but the checkpoint counts \d+ "
+                                          "rows in it; put the file back"):
+        run_training(compose_cfg(tmp_path / "h", f"resume={run}"))
+    fifo = tmp_path / "fifo.pt"
+    os.mkfifo(fifo)
+    with pytest.raises(CheckpointError, match="fifo.pt: not a regular file"):
+        load_checkpoint(fifo)  # (opening a FIFO for reading would wait for a writer)

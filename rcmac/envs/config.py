@@ -31,12 +31,18 @@ class ScenarioConfig:
     random_margin: float = 20.0
     hunter_v_max: float | None = None
     evader_v_max: float | None = None
-    hunter_starts: list[list[float]] | None = None
+    hunter_starts: list[Any] | None = None  # [[x, y, z], ...] (ints or floats)
     evader_start: list[float] | None = None
 
     def __post_init__(self):
         from rcmac.envs.scenarios import SCENARIOS
 
+        if self.hunter_starts is not None:
+            try:
+                self.hunter_starts = [[float(x) for x in p] for p in self.hunter_starts]
+            except (TypeError, ValueError):
+                raise ValueError(f"scenario.hunter_starts={self.hunter_starts}: a list of "
+                                 "(x, y, z) positions in metres") from None
         check_finite(self, "scenario.")
         if str(self.name).upper() not in {s.upper() for s in SCENARIOS}:
             raise ValueError(f"scenario.name={self.name!r}: one of {', '.join(SCENARIOS)}")

@@ -31,9 +31,9 @@ class CSVWriter:
         """Continue an existing file from its first ``n_rows`` rows (a resumed run: rows
         written after its checkpoint are dropped, as they will be written again)."""
         if not self.path.exists():
-            if n_rows:
-                raise FileNotFoundError(f"{self.path}: missing, but the checkpoint counts "
-                                        f"{n_rows} rows in it")
+            if n_rows:  # (a ValueError: rcmac-train reports it in one line, status 2)
+                raise ValueError(f"{self.path}: missing, but the checkpoint counts {n_rows} "
+                                 "rows in it; put the file back to resume this run")
             return
         with self.path.open(newline="") as f:
             reader = csv.DictReader(f)
