@@ -2,7 +2,7 @@
 
 A checkpoint is one ``torch.save`` file holding a dict with a ``format_version``. It is
 read with ``torch.load(weights_only=True)`` and an explicit allowlist of the few types
-rcmac writes besides tensors and plain containers (:data:`ALLOWED_GLOBALS`: the NumPy RNG
+rcmac writes besides tensors and plain containers (:func:`allowed_globals`: the NumPy RNG
 state and TensorDicts); before that, the file's pickle is scanned without running it, and
 a file naming anything else is refused by name: nothing from a checkpoint file is ever
 executed. A run
@@ -37,7 +37,7 @@ class CheckpointError(RuntimeError):
     """A checkpoint is missing, truncated or incompatible."""
 
 
-def _allowed_globals() -> list:
+def allowed_globals() -> list:
     """The non-tensor types a checkpoint of rcmac may hold (beyond what torch's weights-only
     loader accepts anyway): the NumPy RNG state (an ndarray) and TensorDicts (the replay,
     the collector's current step)."""
@@ -62,7 +62,7 @@ def _check_globals(path: Path) -> None:
     except Exception as err:
         raise CheckpointError(f"{path}: cannot be read as a checkpoint (truncated or not a "
                               f"torch file): {type(err).__name__}: {err}") from err
-    allowed = {_global_name(g) for g in _allowed_globals()}
+    allowed = {_global_name(g) for g in allowed_globals()}
     # numpy 1 spells its core module without the underscore
     allowed |= {n.replace("numpy._core.", "numpy.core.") for n in allowed}
     bad = sorted(set(found) - allowed)
@@ -162,7 +162,7 @@ def load_checkpoint(path: str | Path, map_location="cpu",
         raise CheckpointError(f"{unreadable}: not a zip archive")
     _check_globals(path)
     try:
-        with torch.serialization.safe_globals(_allowed_globals()):
+        with torch.serialization.safe_globals(allowed_globals()):
             state = torch.load(path, map_location=map_location, weights_only=True)
     except pickle.UnpicklingError as err:
         raise CheckpointError(f"{path}: refused by the weights-only loader (it holds "
