@@ -222,8 +222,8 @@ def test_default_run_folders_differ_for_jobs_started_in_the_same_second(tmp_path
     ("logger.init_timeout_s=nan", "logger.init_timeout_s=nan"),
     ("eval.hunters=foo", "eval.hunters='foo': the scripted hunters are intercept, pursuit"),
     ("eval.evader=foo", "eval.evader='foo': the scripted evader are potential, straight"),
-    ("eval.seed=-1", "eval.seed=-1: must be in [0, 2**63)"),
-    ("seed=99999999999999999999", "seed=99999999999999999999: must be in [0, 2**63)"),
+    ("eval.seed=-1", "eval.seed=-1: must be >= 0"),
+    ("seed=99999999999999999999", "seed=99999999999999999999: must be < 2**63"),
 ])
 def test_nan_inf_and_eval_values_are_refused_before_training(tmp_path, override, message):
     from rcmac.training.config import ConfigError, validate_config

@@ -104,8 +104,10 @@ def check_eval_choices(cfg, prefix: str) -> None:
         if v is not None and v not in table:
             raise ValueError(f"{prefix}{name}={v!r}: the scripted {name} are "
                              f"{', '.join(sorted(table))} (or null: the learned ones)")
-    if not 0 <= cfg.seed < 2**63:
-        raise ValueError(f"{prefix}seed={cfg.seed}: must be in [0, 2**63)")
+    if cfg.seed < 0:
+        raise ValueError(f"{prefix}seed={cfg.seed}: must be >= 0")
+    if cfg.seed >= 2**63:
+        raise ValueError(f"{prefix}seed={cfg.seed}: must be < 2**63")
 
 
 @dataclass
@@ -208,8 +210,10 @@ def validate_config(cfg) -> None:
         check(key, lambda k=key: OmegaConf.to_object(cfg[k]))
     check("scenario", lambda: make_scenario(cfg.scenario))
     check("device", lambda: check_device(cfg.device, "device"))
-    if not 0 <= int(cfg.seed) < 2**63:
-        raise ConfigError(f"seed={cfg.seed}: must be in [0, 2**63)")
+    if int(cfg.seed) < 0:
+        raise ConfigError(f"seed={cfg.seed}: must be >= 0")
+    if int(cfg.seed) >= 2**63:
+        raise ConfigError(f"seed={cfg.seed}: must be < 2**63")
     algo = OmegaConf.to_container(cfg.algo, resolve=True)
     for group in GROUPS:
         if group not in algo:
