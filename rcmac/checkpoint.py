@@ -1,6 +1,11 @@
 """Checkpoints: written atomically, found in run folders, read with errors that name the file.
 
-A checkpoint is one ``torch.save`` file holding a dict with a ``format_version``. A run
+A checkpoint is one ``torch.save`` file holding a dict with a ``format_version``. It is
+read with ``torch.load(weights_only=True)`` and an explicit allowlist of the few types
+rcmac writes besides tensors and plain containers (:func:`allowed_globals`: the NumPy RNG
+state and TensorDicts); before that, the file's pickle is scanned without running it, and
+a file naming anything else is refused by name: nothing from a checkpoint file is ever
+executed. A run
 folder of ``rcmac-train`` keeps them in ``checkpoints/`` (``final.pt`` at the end,
 ``latest.pt`` the newest). Everything that reads checkpoints (evaluation, resume, warm
 starts) goes through :func:`load_checkpoint`, :func:`find_checkpoint` and
@@ -9,9 +14,13 @@ starts) goes through :func:`load_checkpoint`, :func:`find_checkpoint` and
 
 from __future__ import annotations
 
+import errno
 import os
+import pickle
 import shutil
+import stat
 import tempfile
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -28,21 +37,87 @@ class CheckpointError(RuntimeError):
     """A checkpoint is missing, truncated or incompatible."""
 
 
+def allowed_globals() -> list:
+    """The non-tensor types a checkpoint of rcmac may hold (beyond what torch's weights-only
+    loader accepts anyway): the NumPy RNG state (an ndarray) and TensorDicts (the replay,
+    the collector's current step)."""
+    import numpy as np
+    from tensordict import TensorDict
+    from tensordict._reductions import _make_td
+
+    core = getattr(np, "_core", None) or np.core
+    return [core.multiarray._reconstruct, np.ndarray, np.dtype,
+            type(np.dtype("uint32")), TensorDict, _make_td]
+
+
+def _global_name(obj) -> str:
+    return f"{obj.__module__}.{obj.__qualname__}"
+
+
+def _check_globals(path: Path) -> None:
+    """Refuse a file whose pickle names a global outside the allowlist, by scanning it
+    (nothing is unpickled or run)."""
+    try:
+        found = torch.serialization.get_unsafe_globals_in_checkpoint(path)
+    except Exception as err:
+        raise CheckpointError(f"{path}: cannot be read as a checkpoint (truncated or not a "
+                              f"torch file): {type(err).__name__}: {err}") from err
+    allowed = {_global_name(g) for g in allowed_globals()}
+    # numpy 1 spells its core module without the underscore
+    allowed |= {n.replace("numpy._core.", "numpy.core.") for n in allowed}
+    bad = sorted(set(found) - allowed)
+    if bad:
+        raise CheckpointError(
+            f"{path}: refused: it names {', '.join(bad)}, which rcmac never writes into a "
+            "checkpoint (loading it could run code); nothing from it was run")
+
+
 def save_checkpoint(state: dict[str, Any], path: str | Path) -> Path:
     """Write ``state`` to ``path`` atomically (temporary file in the same folder, then rename)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        raise CheckpointError(_write_error(path, err)) from err
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())  # as any other output (mkstemp makes it 0600)
         with os.fdopen(fd, "wb") as f:
             torch.save({"format_version": FORMAT_VERSION, **state}, f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+    except (OSError, RuntimeError) as err:  # disk full, quota, permissions
+        Path(tmp).unlink(missing_ok=True)
+        raise CheckpointError(_write_error(path, err)) from err
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _write_error(path: Path, err: BaseException) -> str:
+    """One line naming the file and the cause of a failed checkpoint write."""
+    if isinstance(err, OSError) and err.errno == errno.ENOSPC:
+        cause = "no space left on the device"
+    elif isinstance(err, OSError) and err.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        cause = f"{err.strerror}; make the folder writable or choose another"
+    else:
+        cause = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"
+        try:
+            free = shutil.disk_usage(path.parent).free
+            cause += f"; {free / 2**20:.0f} MB free there (disk full?)"
+        except OSError:
+            pass
+    return (f"{path}: the checkpoint could not be written ({cause}); the previous checkpoint "
+            "is intact: free space (a run needs room for train.keep_checkpoints + 1 "
+            "checkpoints), then continue with rcmac-train resume=RUN")
 
 
 def find_checkpoint(path: str | Path, prefer: Sequence[str] = ("final", "latest")) -> Path:
@@ -74,11 +149,27 @@ def load_checkpoint(path: str | Path, map_location="cpu",
     :class:`CheckpointError` naming the file and what is wrong. ``state["path"]`` is the
     file read."""
     path = find_checkpoint(path, prefer)
+    unreadable = f"{path}: cannot be read as a checkpoint (truncated or not a torch file)"
     try:
-        state = torch.load(path, map_location=map_location, weights_only=False)
+        mode = path.stat().st_mode
+        if not stat.S_ISREG(mode):
+            raise CheckpointError(f"{path}: not a regular file (a device, pipe or socket); "
+                                  "pass a checkpoint file or a run folder")
+        zipped = zipfile.is_zipfile(path)
+    except OSError as err:
+        raise CheckpointError(f"{path}: cannot be read: {err.strerror or err}") from err
+    if not zipped:  # the legacy (pickle-only) torch format is refused unread
+        raise CheckpointError(f"{unreadable}: not a zip archive")
+    _check_globals(path)
+    try:
+        with torch.serialization.safe_globals(allowed_globals()):
+            state = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as err:
+        raise CheckpointError(f"{path}: refused by the weights-only loader (it holds "
+                              f"something rcmac never writes): {str(err).splitlines()[0]}"
+                              ) from err
     except Exception as err:
-        raise CheckpointError(f"{path}: cannot be read as a checkpoint (truncated or not a "
-                              f"torch file): {type(err).__name__}: {err}") from err
+        raise CheckpointError(f"{unreadable}: {type(err).__name__}: {err}") from err
     if not isinstance(state, dict) or "format_version" not in state:
         raise CheckpointError(f"{path}: not an rcmac checkpoint (no format_version)")
     if state["format_version"] not in READABLE_VERSIONS:

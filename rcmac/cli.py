@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -153,6 +154,34 @@ def final_panel(cfg: DictConfig, trainer, run: Path) -> dict:
     return out
 
 
+class Stopped(BaseException):  # (like KeyboardInterrupt: no "except Exception" swallows it)
+    """SIGTERM or SIGINT outside the training loop (which checkpoints them itself)."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(signal.Signals(signum).name)
+
+
+def _stop_outside_training() -> None:
+    """SIGTERM/SIGINT raise :class:`Stopped` (the trainer puts its own handler in place
+    while it trains, and this one back after)."""
+    def handler(signum, frame):
+        raise Stopped(signum)
+
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        try:
+            signal.signal(sig, handler)
+        except ValueError:  # not the main thread
+            return
+
+
+def _run_dir(cfg: DictConfig) -> Path:
+    if cfg.get("resume"):
+        p = Path(cfg.resume)
+        return p if p.is_dir() else run_dir_of(p)
+    return Path(cfg.run_dir)
+
+
 def _fail(message: str, code: int) -> None:
     print(f"rcmac-train: {message}", file=sys.stderr)
     sys.exit(code)
@@ -178,7 +207,11 @@ def _drop_empty_hydra_dir() -> None:
         out = Path(HydraConfig.get().runtime.output_dir)
     except (ValueError, AttributeError):
         return
-    if out.is_dir() and {p.name for p in out.iterdir()} <= {".hydra", "cli.log",
+    from rcmac.training.rundir import LOCK_NAME, held_elsewhere
+
+    if held_elsewhere(out):  # another run's folder (this one was refused): never touched
+        return
+    if out.is_dir() and {p.name for p in out.iterdir()} <= {".hydra", "cli.log", LOCK_NAME,
                                                             f"{HydraConfig.get().job.name}.log"}:
         shutil.rmtree(out, ignore_errors=True)
 
@@ -196,8 +229,16 @@ def train(cfg: DictConfig) -> float:
 
     if _multirun():  # a sweep's launcher reports each job's error itself
         return float(run_training(cfg)["capture_rate"])
+    _stop_outside_training()
     try:
         return float(run_training(cfg)["capture_rate"])
+    except Stopped as err:  # a signal outside the training loop (the test episodes, ...)
+        run = _run_dir(cfg)
+        keep = ((run / "checkpoints" / "latest.pt").exists() and
+                f"; the checkpoints are intact\n  continue with: rcmac-train resume={run} "
+                "(it plays the test episodes again)")
+        _fail(f"stopped by {signal.Signals(err.signum).name} outside the training loop"
+              + (keep or "; nothing was trained yet"), 128 + err.signum)
     except (ConfigError, CheckpointError) as err:
         _drop_empty_hydra_dir()
         _fail(str(err), 2)
@@ -206,6 +247,12 @@ def train(cfg: DictConfig) -> float:
         _fail(f"{err}\n  continue with: rcmac-train resume={run}", 128 + err.signum)
     except TrainingDiverged as err:
         _fail(str(err), 1)
+    except OSError as err:
+        if err.filename is None:
+            raise
+        # an unreadable or read-only folder, a full disk: the path and the cause
+        _fail(f"{err.filename}: {err.strerror or err}; check the folder's permissions and "
+              "free space", 2)
     finally:
         if cfg.get("resume"):
             _drop_empty_hydra_dir()  # the resumed run writes into its own folder
@@ -214,16 +261,36 @@ def train(cfg: DictConfig) -> float:
 @hydra.main(config_path=CONF_DIR, config_name="eval", version_base="1.3")
 def evaluate(cfg: DictConfig) -> float:
     """``rcmac-eval checkpoint=PATH episodes=500 [evader=potential]``."""
+    from omegaconf import OmegaConf
+
     from rcmac.evaluation.evaluate import evaluate_checkpoint
 
+    def fail(message: str) -> None:
+        print(f"rcmac-eval: {message}", file=sys.stderr)
+        sys.exit(2)
+
+    from omegaconf.errors import MissingMandatoryValue
+
+    try:  # the values (and the device) before the checkpoint is read
+        OmegaConf.to_object(cfg)
+    except MissingMandatoryValue:
+        fail("checkpoint: missing; rcmac-eval checkpoint=RUN_DIR_OR_FILE")
+    except ValueError as err:
+        fail(str(err).splitlines()[0])
     try:
         summary = evaluate_checkpoint(
             cfg.checkpoint, episodes=cfg.episodes, out_dir=cfg.out_dir, device=cfg.device,
             deterministic=cfg.deterministic, hunters=cfg.hunters, evader=cfg.evader,
             trajectories=cfg.trajectories, seed=cfg.seed)
     except CheckpointError as err:
-        print(f"rcmac-eval: {err}", file=sys.stderr)
-        sys.exit(2)
+        fail(str(err))
+    except OSError as err:  # an unreadable or read-only folder
+        where = err.filename or cfg.checkpoint
+        fail(f"{where}: {err.strerror or err}; check its permissions, or write elsewhere "
+             "with out_dir=...")
+    except (KeyError, RuntimeError) as err:  # weights or groups that do not fit the config
+        fail(f"{cfg.checkpoint}: does not fit the config stored in it ({type(err).__name__}: "
+             f"{str(err).splitlines()[0][:300]})")
     print(json.dumps({k: summary[k] for k in ("episodes", "capture_rate", "escape_rate",
                                               "collision_rate", "timeout_rate",
                                               "mean_steps_to_capture")}, indent=2))
