@@ -10,9 +10,10 @@ import hydra
 from omegaconf import DictConfig
 
 from rcmac.checkpoint import CheckpointError, load_resumable, run_dir_of
+from rcmac.resources import conf_dir
 from rcmac.training.config import register_configs
 
-CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
+CONF_DIR = str(conf_dir())  # the repository's conf/, or the copy inside an installed wheel
 register_configs()
 
 
@@ -55,11 +56,12 @@ def _task_overrides() -> list[str]:
         return []
 
 
-def run_training(cfg: DictConfig) -> dict:
+def run_training(cfg: DictConfig, overrides: list[str] | None = None) -> dict:
     """Train both groups, draw the curves, play the test episodes; return the test summary.
 
     With ``resume=RUN_DIR`` (or a checkpoint file) the run continues from its newest
-    checkpoint, in its own folder, exactly where it stopped.
+    checkpoint, in its own folder, exactly where it stopped; of ``overrides`` (default: the
+    command line's) it takes the budget, evaluation and logging keys.
     """
     from rcmac.evaluation.curves import plot_training_curves
     from rcmac.evaluation.evaluate import evaluate_against_scripted, evaluate_algorithms
@@ -70,7 +72,7 @@ def run_training(cfg: DictConfig) -> dict:
     if cfg.get("resume"):
         # read on the CPU (RNG states must stay there); the trainer moves the rest
         state = load_resumable(cfg.resume, map_location="cpu")
-        cfg = resume_config(cfg, state, _task_overrides())
+        cfg = resume_config(cfg, state, _task_overrides() if overrides is None else overrides)
     validate_config(cfg)
     try:
         trainer = Trainer(cfg, resume=state)

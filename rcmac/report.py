@@ -25,17 +25,14 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure  # not pyplot: the user's backend stays as it is
+from omegaconf import OmegaConf
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
-
-from rcmac.envs.groups import GROUPS  # noqa: E402
-from rcmac.envs.rules import Outcome  # noqa: E402
-from rcmac.evaluation.curves import read_episodes, smooth  # noqa: E402
-from rcmac.evaluation.stats import MeanCI, band, mean_ci  # noqa: E402
+from rcmac.envs.groups import GROUPS
+from rcmac.envs.rules import Outcome
+from rcmac.evaluation.curves import read_episodes, smooth
+from rcmac.evaluation.stats import MeanCI, band, mean_ci
 
 ORDER = ["rcmac", "maddpg", "masac", "rcmac (adversarial)"]
 COLOURS = {"rcmac": "#1b9e77", "maddpg": "#d95f02", "masac": "#7570b3",
@@ -186,7 +183,8 @@ def plot_fig11(runs: list[Run], path: Path, scenario: str = "C", window: int = 5
     sel = _by(runs, scenario=scenario)
     if not sel:
         return None
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    fig = Figure(figsize=(15, 4.2))
+    axes = fig.subplots(1, 3)
     panels = [
         ("hunters' total reward per episode", lambda d: d["hunters_reward"]),
         ("hunters' reward per step", lambda d: d["hunters_reward"] / np.maximum(d["steps"], 1)),
@@ -208,7 +206,8 @@ def plot_fig12(runs: list[Run], path: Path, window: int = 50) -> Path | None:
     scen = [s for s in SCENARIOS if _by(runs, scenario=s)]
     if not scen:
         return None
-    fig, axes = plt.subplots(1, len(scen), figsize=(5 * len(scen), 4.2), squeeze=False)
+    fig = Figure(figsize=(5 * len(scen), 4.2))
+    axes = fig.subplots(1, len(scen), squeeze=False)
     captured = lambda d: (d["outcome"] == int(Outcome.CAPTURED)).astype(float)  # noqa: E731
     for ax, s in zip(axes[0], scen, strict=True):
         sel = _by(runs, scenario=s)
@@ -245,7 +244,8 @@ def plot_fig13(runs: list[Run], path: Path, group: str = "hunters") -> Path | No
     scen = [s for s in SCENARIOS if any(key_model in r.log() for r in _by(runs, scenario=s))]
     if not scen:
         return None
-    fig, axes = plt.subplots(2, len(scen), figsize=(5 * len(scen), 7.5), squeeze=False)
+    fig = Figure(figsize=(5 * len(scen), 7.5))
+    axes = fig.subplots(2, len(scen), squeeze=False)
     for j, s in enumerate(scen):
         sel = _by(runs, scenario=s)
         for lab in _label_order({r.label for r in sel}):
@@ -273,7 +273,6 @@ def _save(fig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 

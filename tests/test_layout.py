@@ -9,13 +9,13 @@ import rcmac
 ROOT = Path(rcmac.__file__).parent
 #: room -> floor; a module may import its own room and any room on a lower floor
 FLOORS = {
-    "envs": 1, "modules": 1, "profiling": 1, "checkpoint": 1,
+    "envs": 1, "modules": 1, "profiling": 1, "checkpoint": 1, "resources": 1,
     "objectives": 2, "policies": 2,
     "algorithms": 3,
     "evaluation": 4,
-    "training": 5, "report": 5, "demo": 5,
+    "training": 5, "report": 5, "demo": 5, "export": 5,
     "cli": 6,
-    "train": 7,
+    "train": 7, "api": 7,
 }
 
 

@@ -11,14 +11,11 @@ import csv
 import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure  # not pyplot: the user's backend stays as it is
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from rcmac.envs.groups import GROUPS  # noqa: E402
-from rcmac.envs.rules import Outcome  # noqa: E402
+from rcmac.envs.groups import GROUPS
+from rcmac.envs.rules import Outcome
 
 COLOURS = {"hunters": "#1b9e77", "evader": "#e7298a"}
 
@@ -52,13 +49,13 @@ def plot_training_curves(episodes_csv: str | Path, path: str | Path, title: str 
                          window: int = 50) -> Path:
     """Draw Figure 6 (a)-(d) into ``path`` (PNG)."""
     d = read_episodes(episodes_csv)
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
+    fig = Figure(figsize=(11, 7.5))
+    axes = fig.subplots(2, 2)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if not d:
         fig.suptitle("no finished training episodes yet")
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         return path
     ep = np.arange(1, len(d["outcome"]) + 1)
     captured = (d["outcome"] == int(Outcome.CAPTURED)).astype(float)
@@ -87,5 +84,4 @@ def plot_training_curves(episodes_csv: str | Path, path: str | Path, title: str 
         fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

@@ -12,14 +12,13 @@ import json
 from pathlib import Path
 
 import torch
-from omegaconf import OmegaConf
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from rcmac.algorithms import build_algorithms
-from rcmac.checkpoint import load_checkpoint, run_dir_of
+from rcmac.checkpoint import run_dir_of
 from rcmac.envs.config import make_env
 from rcmac.envs.groups import EVADER, GROUPS, HUNTERS
 from rcmac.envs.rules import Outcome
+from rcmac.evaluation.loading import load_algorithms
 from rcmac.evaluation.metrics import Episode, summarize, wilson_interval
 from rcmac.evaluation.trajectories import GameTrajectory, plot_trajectories
 from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, JointPolicy
@@ -158,14 +157,7 @@ def evaluate_against_scripted(cfg, algos: dict, *, episodes: int, out_dir: Path,
 def evaluate_checkpoint(checkpoint: str | Path, *, episodes: int = 500, out_dir=None,
                         figures_dir=None, device: str = "cpu", **kwargs) -> dict:
     """Rebuild both groups from a checkpoint and play test episodes (``rcmac-eval``)."""
-    state = load_checkpoint(checkpoint, map_location=device)
-    cfg = OmegaConf.create(state["config"])
-    probe = make_env(cfg.env, cfg.scenario, num_envs=1, device=device, compile_step=False)
-    # the weights come from this checkpoint, not from the run's own warm starts
-    algos = build_algorithms(OmegaConf.to_container(cfg.algo, resolve=True), probe, device,
-                             warm_start=False)
-    for g, a in algos.items():
-        a.load_state_dict(state["algorithms"][g])
+    cfg, algos, state = load_algorithms(checkpoint, device)
     ckpt = Path(state["path"]).resolve()
     run_dir = run_dir_of(ckpt)
     if out_dir is None:  # beside the run's own eval/, never over it

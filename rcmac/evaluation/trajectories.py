@@ -3,7 +3,8 @@
 :func:`record_episodes` plays a few games with a policy and returns the
 rollout; :func:`extract_trajectories` turns a rollout (or a list of position
 arrays) into one :class:`GameTrajectory` per game, cut where the game ended;
-:func:`plot_trajectories` draws them into a PNG with matplotlib's Agg backend:
+:func:`plot_trajectories` draws them into a PNG (a matplotlib
+``Figure``, so the caller's backend is left alone):
 the evader in pink, each hunter in its own colour, start points as circles,
 end points as crosses (a star where the evader was captured), the escape
 target T and the box's edges.
@@ -16,16 +17,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import torch
+from matplotlib.figure import Figure  # not pyplot: the user's backend stays as it is
+from tensordict import TensorDictBase
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from tensordict import TensorDictBase  # noqa: E402
-
-from rcmac.envs.params import GameParams  # noqa: E402
-from rcmac.envs.rules import Outcome  # noqa: E402
+from rcmac.envs.params import GameParams
+from rcmac.envs.rules import Outcome
 
 EVADER_COLOUR = "#e7298a"  # pink, as the paper's evader
 HUNTER_COLOURS = ("#1b9e77", "#1f78b4", "#ff7f00", "#6a3d9a", "#8c564b", "#b2a400",
@@ -177,7 +175,7 @@ def plot_trajectories(
     n = len(games)
     cols = min(n, 3)
     rows = (n + cols - 1) // cols
-    fig = plt.figure(figsize=(5.2 * cols, 4.6 * rows), dpi=dpi)
+    fig = Figure(figsize=(5.2 * cols, 4.6 * rows), dpi=dpi)
     for k, game in enumerate(games):
         ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
         _draw_box(ax, box)
@@ -211,5 +209,4 @@ def plot_trajectories(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi)
-    plt.close(fig)
     return path

@@ -167,7 +167,7 @@ class AgentMLP(nn.Module):
         input: the agent's own features on every agent row, the one-hot id as a row of the
         weight added per agent (no concatenated identity), the shared input once per row."""
         batch, n, E = x.shape[:-2], self.n_agents, self._ens
-        rows, d_x = batch.numel(), x.shape[-1]
+        rows, d_x = math.prod(batch), x.shape[-1]  # (not numel(): keeps a traced batch symbolic)
         w0, b0 = layers[0]
         d_s = 0 if shared is None else shared.shape[-1]
         h = torch.baddbmm(b0, x.reshape(1, rows * n, d_x).expand(E, -1, -1),
