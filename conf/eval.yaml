@@ -7,4 +7,29 @@ hydra:
     dir: ${oc.env:TMPDIR,/tmp}/rcmac-eval/${now:%Y-%m-%d_%H-%M-%S}
   output_subdir: null
   job:
+    name: rcmac-eval
     chdir: false
+  help:
+    app_name: rcmac-eval
+    template: |-
+      rcmac-eval: play test episodes with the policies of a checkpoint (both teams learned,
+      or one replaced by a scripted player) and write summary.json, episodes.csv and figures.
+
+      Usage: rcmac-eval checkpoint=RUN_DIR_OR_PT [KEY=VALUE ...]
+             rcmac-eval checkpoint=runs/RUN episodes=500 evader=potential
+             rcmac-eval checkpoint=runs/RUN video=true          (GIF/MP4 and a 3-D HTML viewer)
+
+      Keys (no config groups):
+        checkpoint     a run folder (its final.pt, else latest.pt) or a .pt file
+        episodes       test games played side by side (default 500)
+        hunters        scripted hunters instead of the learned ones: pursuit | intercept
+        evader         scripted evader instead of the learned one: straight | potential
+        deterministic  act with the policies' means (default false: sample, as in training)
+        trajectories   games drawn in trajectories.png (and in the video)
+        seed, device   the test games' seed; cpu | cuda
+        out_dir        where to write (default RUN/eval_<checkpoint>[_<group>-<scripted>])
+        video          also write an animation and an interactive 3-D viewer of the games
+        video_format   gif | mp4
+
+      == Config ==
+      $CONFIG

@@ -140,6 +140,8 @@ class EvalJobConfig:
     seed: int = 12345
     out_dir: str | None = None  # default: <run>/eval next to the checkpoint's run
     device: str = "cpu"
+    video: bool = False  # also an animation (video_format) and an HTML 3-D viewer of the games
+    video_format: str = "gif"  # gif | mp4
 
 
 class ConfigError(ValueError):

@@ -64,9 +64,9 @@ class NextOtherAction:
     first action of the following batch. So each call holds back the last step and returns
     the previous batch's held step with the ``T - 1`` others: the replay gets every
     transition, one batch late for the last step. At the end of a game (``("next", "done")``)
-    there is no next action in the same game; the last one is repeated (for a capture,
-    escape or collision it is never used: those are terminal; at a timeout, which is not
-    terminal, the target bootstraps with this one-step-stale stand-in).
+    there is no next action in the same game; the last one is repeated, and never used:
+    every game end, the timeout included, is terminal (the env sets ``terminated``; time is
+    part of every observation, docs/game.md#outcomes), so the target does not bootstrap.
     """
 
     def __init__(self, group: str):
