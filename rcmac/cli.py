@@ -177,19 +177,43 @@ def train(cfg: DictConfig) -> float:
             _drop_empty_hydra_dir()  # the resumed run writes into its own folder
 
 
+def check_video(video_format: str, trajectories: int) -> None:
+    """``rcmac-eval video=true`` can run: a known format, games recorded, imageio and plotly."""
+    import importlib.util
+
+    if video_format not in ("gif", "mp4"):
+        raise ValueError(f"video_format={video_format!r}: gif or mp4")
+    if trajectories < 1:
+        raise ValueError("video=true needs trajectories >= 1 (the games drawn)")
+    missing = [m for m in ("imageio", "plotly") + (("imageio_ffmpeg",) if video_format == "mp4"
+                                                   else ()) if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ValueError(f"video=true needs {', '.join(missing)}: pip install 'rcmac[video]'")
+
+
 @hydra.main(config_path=CONF_DIR, config_name="eval", version_base="1.3")
 def evaluate(cfg: DictConfig) -> float:
     """``rcmac-eval checkpoint=PATH episodes=500 [evader=potential]``."""
     from rcmac.evaluation.evaluate import evaluate_checkpoint
 
     try:
+        if cfg.video:
+            check_video(cfg.video_format, cfg.trajectories)
         summary = evaluate_checkpoint(
             cfg.checkpoint, episodes=cfg.episodes, out_dir=cfg.out_dir, device=cfg.device,
             deterministic=cfg.deterministic, hunters=cfg.hunters, evader=cfg.evader,
             trajectories=cfg.trajectories, seed=cfg.seed)
-    except CheckpointError as err:
-        print(f"rcmac-eval: {err}", file=sys.stderr)
+    except (CheckpointError, ValueError) as err:
+        print(f"rcmac-eval: {str(err).splitlines()[0]}", file=sys.stderr)
         sys.exit(2)
+    if cfg.video:
+        from rcmac.evaluation.render import render_games
+
+        out = Path(summary["out_dir"])
+        media = render_games(out, cfg.video_format)
+        saved = json.loads((out / "summary.json").read_text())
+        (out / "summary.json").write_text(json.dumps({**saved, **media}, indent=2))
+        print(f"video: {media['video']}\nviewer: {media['viewer']}")
     print(json.dumps({k: summary[k] for k in ("episodes", "capture_rate", "escape_rate",
                                               "collision_rate", "timeout_rate",
                                               "mean_steps_to_capture")}, indent=2))

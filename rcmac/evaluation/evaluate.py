@@ -20,6 +20,7 @@ from rcmac.envs.groups import EVADER, GROUPS, HUNTERS
 from rcmac.envs.rules import Outcome
 from rcmac.evaluation.loading import load_algorithms
 from rcmac.evaluation.metrics import Episode, summarize, wilson_interval
+from rcmac.evaluation.render import save_trajectories
 from rcmac.evaluation.trajectories import GameTrajectory, plot_trajectories
 from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, JointPolicy
 
@@ -92,7 +93,9 @@ def write_evaluation(out_dir: Path, episodes: list[Episode], trajs: list[GameTra
             f.write(f"{e.index},{e.outcome},{e.steps},{e.hunters_reward:.4f},"
                     f"{e.evader_reward:.4f}\n")
     figures_dir = Path(figures_dir) if figures_dir is not None else out_dir
-    if trajs:
+    if trajs:  # the recorded games, for rcmac-eval video=true (rcmac.evaluation.render)
+        save_trajectories(out_dir / "trajectories.npz", trajs, box=env.game.box,
+                          target=env.game.target)
         plot_trajectories(
             trajs, figures_dir / "trajectories.png", target=env.game.target, box=env.game.box,
             title=(f"scenario {env.scenario.name}: capture {summary['capture_rate']:.0%} of "
@@ -164,5 +167,6 @@ def evaluate_checkpoint(checkpoint: str | Path, *, episodes: int = 500, out_dir=
         tag = "".join(f"_{g}-{kwargs[g]}" for g in GROUPS if kwargs.get(g))
         out_dir = run_dir / f"eval_{ckpt.stem}{tag}"
     out_dir = Path(out_dir)
-    return evaluate_algorithms(cfg, algos, episodes=episodes, device=device, out_dir=out_dir,
-                               figures_dir=figures_dir or out_dir, **kwargs)
+    summary = evaluate_algorithms(cfg, algos, episodes=episodes, device=device, out_dir=out_dir,
+                                  figures_dir=figures_dir or out_dir, **kwargs)
+    return {**summary, "out_dir": str(out_dir)}
