@@ -63,8 +63,6 @@ def run_training(cfg: DictConfig, overrides: list[str] | None = None) -> dict:
     checkpoint, in its own folder, exactly where it stopped; of ``overrides`` (default: the
     command line's) it takes the budget, evaluation and logging keys.
     """
-    from rcmac.evaluation.curves import plot_training_curves
-    from rcmac.evaluation.evaluate import evaluate_against_scripted, evaluate_algorithms
     from rcmac.training.config import ConfigError, validate_config
     from rcmac.training.trainer import Trainer
 
@@ -74,12 +72,39 @@ def run_training(cfg: DictConfig, overrides: list[str] | None = None) -> dict:
         state = load_resumable(cfg.resume, map_location="cpu")
         cfg = resume_config(cfg, state, _task_overrides() if overrides is None else overrides)
     validate_config(cfg)
+    group = _sweep_group()
+    if group and cfg.logger.get("group", "missing") is None:  # one sweep, one wandb group
+        cfg.logger.group = group
     try:
         trainer = Trainer(cfg, resume=state)
     except ValueError as err:  # the config is valid alone but not for this game or file
         raise ConfigError(str(err).splitlines()[0]) from err
     state = None  # (the replay in it is in the trainer's buffers now)
-    train_summary = trainer.train()
+    try:
+        train_summary = trainer.train(finish_logger=False)
+        run = trainer.run_dir
+        summary = _test_and_summarize(cfg, trainer, train_summary)
+        trainer.logger.log_results(summary, sorted((run / "figures").glob("*.png")),
+                                   run / "checkpoints" / "final.pt")
+    finally:
+        trainer.logger.finish()
+    return summary
+
+
+def _sweep_group() -> str | None:
+    """The sweep folder's name under ``--multirun`` (the wandb group of its runs)."""
+    if not _multirun():
+        return None
+    from hydra.core.hydra_config import HydraConfig
+
+    return Path(HydraConfig.get().sweep.dir).name
+
+
+def _test_and_summarize(cfg: DictConfig, trainer, train_summary: dict) -> dict:
+    """The curves, the test episodes and the printed summary of a trained run."""
+    from rcmac.evaluation.curves import plot_training_curves
+    from rcmac.evaluation.evaluate import evaluate_against_scripted, evaluate_algorithms
+
     run = trainer.run_dir
     if (run / "metrics" / "episodes.csv").exists():
         plot_training_curves(run / "metrics" / "episodes.csv",

@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
     ("train.max_minutes=-5", "train.max_minutes=-5.0: must be > 0"),
     ("train.keep_checkpoints=0", "train.keep_checkpoints=0: must be >= 1"),
     ("eval.episodes=0", "eval.episodes=0"),
-    ("logger.backend=tensorboard", "logger.backend='tensorboard': csv or wandb"),
+    ("logger.backend=mlflow", "logger.backend='mlflow': csv, wandb or tensorboard"),
     ("seed=-1", "seed=-1: must be >= 0"),
 ])
 def test_out_of_range_values_are_named(tmp_path, override, message):

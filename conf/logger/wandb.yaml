@@ -5,4 +5,6 @@ entity: null
 mode: offline
 run_name: null
 tags: []
+group: null           # null: the runs of one --multirun sweep share the sweep folder's name
+job_type: train
 init_timeout_s: 30.0   # give up on wandb after this long, log CSV only

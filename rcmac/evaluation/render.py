@@ -155,7 +155,7 @@ def render_games(eval_dir: str | Path, video_format: str = "gif") -> dict[str, s
     games recorded in ``eval_dir/trajectories.npz``; returns their paths."""
     if video_format not in FORMATS:
         raise ValueError(f"video_format={video_format!r}: one of {', '.join(FORMATS)}")
-    eval_dir = Path(eval_dir)
+    eval_dir = Path(eval_dir).resolve()  # (the summary links them from anywhere)
     src = eval_dir / "trajectories.npz"
     if not src.exists():
         raise FileNotFoundError(f"{src}: no recorded games (trajectories=0?)")

@@ -92,7 +92,9 @@ class EvalConfig:
 
 @dataclass
 class LoggerConfig:
-    """CSV always; wandb when ``backend: wandb`` (offline unless ``mode: online``)."""
+    """CSV always; wandb when ``backend: wandb`` (offline unless ``mode: online``);
+    TensorBoard (torchrl's ``TensorboardLogger``, into ``RUN/tensorboard``) when
+    ``backend: tensorboard``."""
 
     backend: str = "csv"
     project: str = "rcmac"
@@ -100,13 +102,20 @@ class LoggerConfig:
     mode: str = "offline"
     run_name: str | None = None
     tags: list[str] = field(default_factory=list)
+    group: str | None = None  # wandb group (null: a sweep's runs share the sweep folder's name)
+    job_type: str = "train"
     init_timeout_s: float = 30.0  # give up on wandb (and log CSV only) after this long
 
     def __post_init__(self):
+        import importlib.util
+
         if self.init_timeout_s <= 0:
             raise ValueError(f"logger.init_timeout_s={self.init_timeout_s}: must be > 0")
-        if self.backend not in ("csv", "wandb"):
-            raise ValueError(f"logger.backend={self.backend!r}: csv or wandb")
+        if self.backend not in ("csv", "wandb", "tensorboard"):
+            raise ValueError(f"logger.backend={self.backend!r}: csv, wandb or tensorboard")
+        if self.backend != "csv" and importlib.util.find_spec(self.backend) is None:
+            raise ValueError(f"logger.backend={self.backend}: {self.backend} is not installed "
+                             f"(pip install 'rcmac[{self.backend}]')")
         if self.mode not in ("offline", "online", "disabled"):
             raise ValueError(f"logger.mode={self.mode!r}: offline, online or disabled")
 

@@ -1,4 +1,6 @@
-"""Per-group metrics to CSV (always) and to wandb (optional, offline by default)."""
+"""Per-group metrics to CSV (always) and to wandb (optional, offline by default) or
+TensorBoard (through torchrl's logger); the test results, figures and final checkpoint
+to wandb at the end of a run."""
 
 from __future__ import annotations
 
@@ -80,6 +82,7 @@ class MetricsLogger:
                 self.wandb_run = wandb.init(
                     project=cfg.project, entity=cfg.entity, mode=cfg.mode, name=cfg.run_name,
                     tags=list(cfg.tags), dir=str(self.run_dir), config=config_dict,
+                    group=getattr(cfg, "group", None), job_type=getattr(cfg, "job_type", None),
                     # a resumed run continues its own wandb run, never another one
                     id=run_id, resume="allow" if run_id else None,
                     settings=wandb.Settings(init_timeout=cfg.init_timeout_s, silent=True),
@@ -90,10 +93,49 @@ class MetricsLogger:
                               "logging to CSV only", stacklevel=2)
                 self.wandb_run = None
 
+        self.tensorboard = None
+        if cfg.backend == "tensorboard":
+            from torchrl.record.loggers import TensorboardLogger
+
+            self.tensorboard = TensorboardLogger(exp_name="", log_dir=str(self.run_dir /
+                                                                         "tensorboard"))
+
     def log(self, row: dict[str, Any], step: int) -> None:
         clean = {k: (float(v) if hasattr(v, "item") else v) for k, v in row.items()}
         self.train.write(clean)
-        self._wandb({k: v for k, v in clean.items() if _is_number(v)}, step)
+        numbers = {k: v for k, v in clean.items() if _is_number(v)}
+        self._wandb(numbers, step)
+        if self.tensorboard is not None:
+            self.tensorboard.log_metrics(numbers, step=step)
+
+    def log_results(self, summary: dict[str, Any], figures: list[Path],
+                    checkpoint: Path | None = None) -> None:
+        """The run's result, once at the end: the test summary (and the scripted-panel
+        results, ``vs_scripted/<group>_vs_<policy>/...``) as wandb summary metrics (or
+        TensorBoard scalars), the figures as images, the final checkpoint as an artifact."""
+        flat = _flatten(summary)
+        if self.tensorboard is not None:
+            for k, v in flat.items():
+                self.tensorboard.log_scalar(f"test/{k}", v, step=0)
+        if self.wandb_run is None:
+            return
+        try:
+            import wandb
+
+            for k, v in flat.items():
+                self.wandb_run.summary[f"test/{k}"] = v
+            images = {f"figures/{p.stem}": wandb.Image(str(p)) for p in figures if p.exists()}
+            if images:
+                self.wandb_run.log(images)
+            if checkpoint is not None and Path(checkpoint).exists():
+                art = wandb.Artifact(f"checkpoint-{self.wandb_run.id}", type="model",
+                                     metadata={k: flat[k] for k in ("capture_rate",
+                                                                    "escape_rate") if k in flat})
+                art.add_file(str(checkpoint), name="final.pt")
+                self.wandb_run.log_artifact(art, aliases=["final"])
+        except Exception as err:  # never let logging stop a finished run
+            warnings.warn(f"wandb could not take the results ({type(err).__name__}: {err})",
+                          stacklevel=2)
 
     def log_episodes(self, rows: list[dict[str, Any]]) -> None:
         for r in rows:
@@ -114,6 +156,8 @@ class MetricsLogger:
         return {"train": len(self.train), "episodes": len(self.episodes)}
 
     def finish(self) -> None:
+        if self.tensorboard is not None:
+            self.tensorboard.experiment.flush()
         if self.wandb_run is not None:
             try:
                 self.wandb_run.finish()
@@ -123,3 +167,16 @@ class MetricsLogger:
 
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v))
+
+
+def _flatten(d: dict, prefix: str = "") -> dict[str, float]:
+    """The numbers of a nested summary as ``a/b/c`` keys (lists and strings left out)."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}/"))
+        elif isinstance(v, bool):
+            continue
+        elif _is_number(v):
+            out[f"{prefix}{k}"] = v
+    return out

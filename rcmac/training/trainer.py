@@ -293,13 +293,17 @@ class Trainer:
             self._resume_env = self._rng = None
         return collector
 
-    def train(self) -> dict[str, Any]:
+    def train(self, finish_logger: bool = True) -> dict[str, Any]:
+        """Run to the budget; ``finish_logger=False`` leaves the metrics logger open, for
+        the caller to log the test results into the same run (then ``logger.finish()``)."""
         c = self.cfg
         t = c.train
         timed = t.max_minutes is not None  # the bar follows whichever budget is set
         bar = tqdm(total=round(60 * t.max_minutes) if timed else t.episodes,
                    unit="s" if timed else "episode", desc="training", dynamic_ncols=True,
-                   disable=not t.progress,
+                   # a bar on a terminal only (None: tqdm's own check); elsewhere (SLURM,
+                   # joblib, a file) one line per log interval instead, see _finish_log
+                   disable=None if t.progress else True,
                    initial=round(self.elapsed) if timed else min(self.counters["episodes"],
                                                                    t.episodes))
         self._collector = collector = self._make_collector()
@@ -340,7 +344,10 @@ class Trainer:
             bar.close()
         try:
             final = self.save("final")
-        finally:
+        except BaseException:
+            self.logger.finish()
+            raise
+        if finish_logger:
             self.logger.finish()
         summary = {**summarize(self.tracker.episodes), **self.counters,
                    "wall_time_s": self.elapsed, **self.throughput(),
@@ -422,6 +429,11 @@ class Trainer:
         bar.set_postfix(episodes=self.counters["episodes"], fps=f"{row['frames_per_s']:.0f}",
                         capture=f"{row['capture_rate']:.2f}",
                         escape=f"{row['escape_rate']:.2f}")
+        if bar.disable and self.cfg.train.progress:  # not a terminal: one plain line
+            print(f"training: {self.elapsed:.0f} s, episodes {self.counters['episodes']}, "
+                  f"frames {self.counters['frames']}, {row['frames_per_s']:.0f} frames/s, "
+                  f"capture {row['capture_rate']:.2f}, escape {row['escape_rate']:.2f}",
+                  flush=True)
 
     def _transitions(self, batch, g: str):
         extra = self.algos[g].extra_keys
