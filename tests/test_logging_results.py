@@ -2,7 +2,6 @@
 (wandb), a sweep's wandb group, TensorBoard through torchrl's logger, and
 progress bars only on a terminal."""
 
-import json
 import os
 import subprocess
 import sys
