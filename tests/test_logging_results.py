@@ -122,3 +122,18 @@ def test_no_progress_bar_off_a_terminal_but_one_line_per_interval(tmp_path, tty)
     lines = [line for line in out.stdout.splitlines() if line.startswith("training: ")
              and "episodes" in line and "frames/s" in line and "capture" in line]
     assert len(lines) >= 2  # train.log_every_batches=2: a line per interval
+
+
+def test_the_runs_of_a_sweep_share_its_folder_name_as_wandb_group(monkeypatch):
+    from types import SimpleNamespace
+
+    from hydra.core.hydra_config import HydraConfig
+
+    import rcmac.cli as cli
+
+    monkeypatch.setattr(cli, "_multirun", lambda: True)
+    monkeypatch.setattr(HydraConfig, "get", staticmethod(
+        lambda: SimpleNamespace(sweep=SimpleNamespace(dir="multirun/2026-12-15_10-00-00"))))
+    assert cli._sweep_group() == "2026-12-15_10-00-00"
+    monkeypatch.setattr(cli, "_multirun", lambda: False)
+    assert cli._sweep_group() is None
