@@ -212,6 +212,10 @@ def _main():
 
     @hydra.main(config_path=str(conf_dir()), config_name="export", version_base="1.3")
     def main(cfg) -> None:
+        import logging
+
+        for name in ("onnx_ir", "onnxscript", "torch.onnx"):  # (Hydra logs INFO: too chatty)
+            logging.getLogger(name).setLevel(logging.WARNING)
         try:
             res = export_policy(cfg.checkpoint, cfg.group, cfg.format, cfg.out,
                                 check_states=cfg.check_states, seed=cfg.seed)
