@@ -11,9 +11,10 @@ import hydra
 from omegaconf import DictConfig
 
 from rcmac.checkpoint import CheckpointError, load_resumable, run_dir_of
+from rcmac.resources import conf_dir
 from rcmac.training.config import register_configs
 
-CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
+CONF_DIR = str(conf_dir())  # the repository's conf/, or the copy inside an installed wheel
 register_configs()
 
 
@@ -56,15 +57,13 @@ def _task_overrides() -> list[str]:
         return []
 
 
-def run_training(cfg: DictConfig) -> dict:
+def run_training(cfg: DictConfig, overrides: list[str] | None = None) -> dict:
     """Train both groups, draw the curves, play the test episodes; return the test summary.
 
     With ``resume=RUN_DIR`` (or a checkpoint file) the run continues from its newest
-    checkpoint, in its own folder, exactly where it stopped.
+    checkpoint, in its own folder, exactly where it stopped; of ``overrides`` (default: the
+    command line's) it takes the budget, evaluation and logging keys.
     """
-    from rcmac.evaluation.curves import plot_training_curves
-    from rcmac.evaluation.evaluate import evaluate_against_scripted, evaluate_algorithms
-    from rcmac.evaluation.panel import panel_rows
     from rcmac.training.config import ConfigError, validate_config
     from rcmac.training.trainer import Trainer
 
@@ -72,14 +71,42 @@ def run_training(cfg: DictConfig) -> dict:
     if cfg.get("resume"):
         # read on the CPU (RNG states must stay there); the trainer moves the rest
         state = load_resumable(cfg.resume, map_location="cpu")
-        cfg = resume_config(cfg, state, _task_overrides())
+        cfg = resume_config(cfg, state, _task_overrides() if overrides is None else overrides)
     validate_config(cfg)
+    group = _sweep_group()
+    if group and cfg.logger.get("group", "missing") is None:  # one sweep, one wandb group
+        cfg.logger.group = group
     try:
         trainer = Trainer(cfg, resume=state)
     except ValueError as err:  # the config is valid alone but not for this game or file
         raise ConfigError(str(err).splitlines()[0]) from err
     state = None  # (the replay in it is in the trainer's buffers now)
-    train_summary = trainer.train()
+    try:
+        train_summary = trainer.train(finish_logger=False)
+        run = trainer.run_dir
+        summary = _test_and_summarize(cfg, trainer, train_summary)
+        trainer.logger.log_results(summary, sorted((run / "figures").glob("*.png")),
+                                   run / "checkpoints" / "final.pt")
+    finally:
+        trainer.logger.finish()
+    return summary
+
+
+def _sweep_group() -> str | None:
+    """The sweep folder's name under ``--multirun`` (the wandb group of its runs)."""
+    if not _multirun():
+        return None
+    from hydra.core.hydra_config import HydraConfig
+
+    return Path(HydraConfig.get().sweep.dir).name
+
+
+def _test_and_summarize(cfg: DictConfig, trainer, train_summary: dict) -> dict:
+    """The curves, the test episodes and the printed summary of a trained run."""
+    from rcmac.evaluation.curves import plot_training_curves
+    from rcmac.evaluation.evaluate import evaluate_against_scripted, evaluate_algorithms
+    from rcmac.evaluation.panel import panel_rows
+
     run = trainer.run_dir
     if (run / "metrics" / "episodes.csv").exists():
         plot_training_curves(run / "metrics" / "episodes.csv",
@@ -130,10 +157,7 @@ def run_training(cfg: DictConfig) -> dict:
 def final_panel(cfg: DictConfig, trainer, run: Path) -> dict:
     """The fixed-opponent panel for the final policies and, if the run kept one, for
     ``checkpoints/best.pt`` (the best panel score during training); ``eval/panel.json``."""
-    from omegaconf import OmegaConf
-
-    from rcmac.algorithms import build_algorithms
-    from rcmac.checkpoint import load_checkpoint
+    from rcmac.evaluation.loading import load_algorithms
     from rcmac.evaluation.panel import play_panel
 
     e = cfg.eval
@@ -142,11 +166,7 @@ def final_panel(cfg: DictConfig, trainer, run: Path) -> dict:
     out = {"final": play_panel(cfg.env, cfg.scenario, trainer.algos, **kw)}
     best = run / "checkpoints" / "best.pt"
     if best.exists():
-        state = load_checkpoint(best, map_location=cfg.device)
-        algos = build_algorithms(OmegaConf.to_container(cfg.algo, resolve=True), trainer.env,
-                                 cfg.device, warm_start=False)
-        for g, a in algos.items():
-            a.load_state_dict(state["algorithms"][g])
+        _, algos, state = load_algorithms(best, str(cfg.device))
         out["best"] = play_panel(cfg.env, cfg.scenario, algos, **kw)
         out["best"]["at"] = {k: state["counters"][k] for k in ("frames", "episodes")}
     (run / "eval").mkdir(parents=True, exist_ok=True)
@@ -258,6 +278,20 @@ def train(cfg: DictConfig) -> float:
             _drop_empty_hydra_dir()  # the resumed run writes into its own folder
 
 
+def check_video(video_format: str, trajectories: int) -> None:
+    """``rcmac-eval video=true`` can run: a known format, games recorded, imageio and plotly."""
+    import importlib.util
+
+    if video_format not in ("gif", "mp4"):
+        raise ValueError(f"video_format={video_format!r}: gif or mp4")
+    if trajectories < 1:
+        raise ValueError("video=true needs trajectories >= 1 (the games drawn)")
+    missing = [m for m in ("imageio", "plotly") + (("imageio_ffmpeg",) if video_format == "mp4"
+                                                   else ()) if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ValueError(f"video=true needs {', '.join(missing)}: pip install 'rcmac[video]'")
+
+
 @hydra.main(config_path=CONF_DIR, config_name="eval", version_base="1.3")
 def evaluate(cfg: DictConfig) -> float:
     """``rcmac-eval checkpoint=PATH episodes=500 [evader=potential]``."""
@@ -278,12 +312,14 @@ def evaluate(cfg: DictConfig) -> float:
     except ValueError as err:
         fail(str(err).splitlines()[0])
     try:
+        if cfg.video:
+            check_video(cfg.video_format, cfg.trajectories)
         summary = evaluate_checkpoint(
             cfg.checkpoint, episodes=cfg.episodes, out_dir=cfg.out_dir, device=cfg.device,
             deterministic=cfg.deterministic, hunters=cfg.hunters, evader=cfg.evader,
             trajectories=cfg.trajectories, seed=cfg.seed)
-    except CheckpointError as err:
-        fail(str(err))
+    except (CheckpointError, ValueError) as err:
+        fail(str(err).splitlines()[0])
     except OSError as err:  # an unreadable or read-only folder
         where = err.filename or cfg.checkpoint
         fail(f"{where}: {err.strerror or err}; check its permissions, or write elsewhere "
@@ -291,6 +327,14 @@ def evaluate(cfg: DictConfig) -> float:
     except (KeyError, RuntimeError) as err:  # weights or groups that do not fit the config
         fail(f"{cfg.checkpoint}: does not fit the config stored in it ({type(err).__name__}: "
              f"{str(err).splitlines()[0][:300]})")
+    if cfg.video:
+        from rcmac.evaluation.render import render_games
+
+        out = Path(summary["out_dir"])
+        media = render_games(out, cfg.video_format)
+        saved = json.loads((out / "summary.json").read_text())
+        (out / "summary.json").write_text(json.dumps({**saved, **media}, indent=2))
+        print(f"video: {media['video']}\nviewer: {media['viewer']}")
     print(json.dumps({k: summary[k] for k in ("episodes", "capture_rate", "escape_rate",
                                               "collision_rate", "timeout_rate",
                                               "mean_steps_to_capture")}, indent=2))

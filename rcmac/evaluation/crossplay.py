@@ -156,11 +156,7 @@ def crossplay(hunters: Sequence[str], evaders: Sequence[str], *, games: int = 10
 
 def write_crossplay(result: dict, out: Path) -> Path:
     """``crossplay.json``, ``crossplay.csv`` and ``crossplay.png`` in ``out``."""
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
-        matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the user's backend stays as it is
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -171,7 +167,8 @@ def write_crossplay(result: dict, out: Path) -> Path:
         for name, row in zip(result["hunters"], result["capture_rate"], strict=True):
             w.writerow([name, *(f"{v:.4f}" for v in row)])
     m = np.asarray(result["capture_rate"])
-    fig, ax = plt.subplots(figsize=(1.2 + 1.1 * m.shape[1], 1.0 + 0.5 * m.shape[0]))
+    fig = Figure(figsize=(1.2 + 1.1 * m.shape[1], 1.0 + 0.5 * m.shape[0]))
+    ax = fig.subplots()
     im = ax.imshow(m, vmin=0, vmax=1, cmap="viridis", aspect="auto")
     for (i, j), v in np.ndenumerate(m):
         ax.text(j, i, f"{v:.0%}", ha="center", va="center",
@@ -183,7 +180,6 @@ def write_crossplay(result: dict, out: Path) -> Path:
     fig.colorbar(im, ax=ax, fraction=0.04)
     fig.tight_layout()
     fig.savefig(out / "crossplay.png", dpi=120)
-    plt.close(fig)
     return out
 
 

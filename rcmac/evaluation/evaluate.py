@@ -12,15 +12,15 @@ import json
 from pathlib import Path
 
 import torch
-from omegaconf import OmegaConf
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from rcmac.algorithms import build_algorithms
-from rcmac.checkpoint import load_checkpoint, run_dir_of
+from rcmac.checkpoint import run_dir_of
 from rcmac.envs.config import make_env, to_plain
 from rcmac.envs.groups import EVADER, GROUPS, HUNTERS
 from rcmac.envs.rules import Outcome
+from rcmac.evaluation.loading import load_algorithms
 from rcmac.evaluation.metrics import Episode, summarize, wilson_interval
+from rcmac.evaluation.render import save_trajectories
 from rcmac.evaluation.trajectories import GameTrajectory, plot_trajectories
 from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, JointPolicy
 
@@ -93,7 +93,9 @@ def write_evaluation(out_dir: Path, episodes: list[Episode], trajs: list[GameTra
             f.write(f"{e.index},{e.outcome},{e.steps},{e.hunters_reward:.4f},"
                     f"{e.evader_reward:.4f}\n")
     figures_dir = Path(figures_dir) if figures_dir is not None else out_dir
-    if trajs:
+    if trajs:  # the recorded games, for rcmac-eval video=true (rcmac.evaluation.render)
+        save_trajectories(out_dir / "trajectories.npz", trajs, box=env.game.box,
+                          target=env.game.target)
         plot_trajectories(
             trajs, figures_dir / "trajectories.png", target=env.game.target, box=env.game.box,
             title=(f"scenario {env.scenario.name}: capture {summary['capture_rate']:.0%} of "
@@ -169,19 +171,13 @@ def evaluate_against_scripted(cfg, algos: dict, *, episodes: int, out_dir: Path,
 def evaluate_checkpoint(checkpoint: str | Path, *, episodes: int = 500, out_dir=None,
                         figures_dir=None, device: str = "cpu", **kwargs) -> dict:
     """Rebuild both groups from a checkpoint and play test episodes (``rcmac-eval``)."""
-    state = load_checkpoint(checkpoint, map_location=device)
-    cfg = OmegaConf.create(state["config"])
-    probe = make_env(cfg.env, cfg.scenario, num_envs=1, device=device, compile_step=False)
-    # the weights come from this checkpoint, not from the run's own warm starts
-    algos = build_algorithms(OmegaConf.to_container(cfg.algo, resolve=True), probe, device,
-                             warm_start=False)
-    for g, a in algos.items():
-        a.load_state_dict(state["algorithms"][g])
+    cfg, algos, state = load_algorithms(checkpoint, device)
     ckpt = Path(state["path"]).resolve()
     run_dir = run_dir_of(ckpt)
     if out_dir is None:  # beside the run's own eval/, never over it
         tag = "".join(f"_{g}-{kwargs[g]}" for g in GROUPS if kwargs.get(g))
         out_dir = run_dir / f"eval_{ckpt.stem}{tag}"
     out_dir = Path(out_dir)
-    return evaluate_algorithms(cfg, algos, episodes=episodes, device=device, out_dir=out_dir,
-                               figures_dir=figures_dir or out_dir, **kwargs)
+    summary = evaluate_algorithms(cfg, algos, episodes=episodes, device=device, out_dir=out_dir,
+                                  figures_dir=figures_dir or out_dir, **kwargs)
+    return {**summary, "out_dir": str(out_dir)}
