@@ -10,6 +10,8 @@ env:
     near_field_radius: 50.0
   reward:
     shaping_gamma: 0.99
+    closing_gain: 5.0      # 0.5 per metre: the closing term that taught MASAC to capture
+    escaping_gain: 5.0
     hunter_terms: {closing: 1.0, separation: 1.0, finish: 1.0}
     evader_terms: {escaping: 1.0, outcome: 1.0}
 scenario:
