@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install train demo test test-slow lint bench bench-capture bench-cuda reproduce report clean
+.PHONY: install train demo test test-slow lint bench bench-capture bench-hunt bench-cuda reproduce report clean
 
 install: $(STAMP)
 
@@ -50,6 +50,23 @@ bench-capture: install
 	    train.max_minutes=15 train.stop_capture_rate=0.8 eval.episodes=200 \
 	    eval.scripted_opponents=false hydra.sweep.dir=$(CAPTURE_DIR)
 	$(PY) bench/time_to_capture.py $(CAPTURE_DIR)
+
+# Does it hunt? (docs/training.md#the-recipe) The fixed-opponent regression case in A: hunters
+# learn alone against the scripted straight evader with the recipe, RCMAC (rcmac_hunt) and MASAC, HUNT_SEEDS
+# seeds, HUNT_FRAMES frames each, two runs at a time on one thread each; then the self-play
+# recipe. Every run's test and panel results, every seed shown: bench/results/hunt.json.
+HUNT_DIR    ?= results/hunt
+HUNT_SEEDS  ?= 0,1,2
+HUNT_FRAMES ?= 400000
+HUNT := $(VENV)/bin/rcmac-train --multirun '+preset=[make_train,hunt]' hydra/launcher=joblib \
+	hydra.launcher.n_jobs=2 seed=$(HUNT_SEEDS) train.max_frames=$(HUNT_FRAMES) \
+	train.max_minutes=30 train.num_threads=1 train.progress=false eval.scripted_episodes=500
+bench-hunt: install
+	$(HUNT) agent@algo.hunters=rcmac_hunt,masac agent@algo.evader=scripted \
+	    algo.evader.policy=straight 'train.play={}' \
+	    hydra.sweep.dir=$(HUNT_DIR)/fixed_straight
+	$(HUNT) algo=masac hydra.sweep.dir=$(HUNT_DIR)/selfplay_masac
+	$(PY) bench/hunt_bench.py $(HUNT_DIR)/fixed_straight/* $(HUNT_DIR)/selfplay_masac/*
 
 # The CUDA path (game + learning on the GPU) and its speed, on a machine with a GPU.
 bench-cuda: install
