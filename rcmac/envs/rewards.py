@@ -89,17 +89,20 @@ def r_encircle(ctx: RewardContext) -> torch.Tensor:
     return (d_center <= p.encircle_radius).to(d_center.dtype) * p.encircle_reward
 
 
+def nearest_other_hunter(pos: torch.Tensor) -> torch.Tensor:
+    """``[3, n, B] -> [n, B]``: each hunter's distance to its nearest other hunter (inf with
+    a single hunter)."""
+    n = pos.shape[1]
+    d = distance(pos.unsqueeze(2), pos.unsqueeze(1))  # [n, n, B]
+    eye = torch.eye(n, dtype=torch.bool, device=pos.device).unsqueeze(-1)
+    return d.masked_fill(eye, float("inf")).amin(1)
+
+
 @hunter_term("holding")
 def r_holding(ctx: RewardContext) -> torch.Tensor:
     """eq. (25): penalty for coming near another hunter (0 with a single hunter)."""
     p = ctx.params
-    pos = ctx.geo.hunter_pos
-    n = pos.shape[1]
-    if n < 2:
-        return torch.zeros(pos.shape[1:], dtype=pos.dtype, device=pos.device)
-    d = distance(pos.unsqueeze(2), pos.unsqueeze(1))  # [n, n, B]
-    eye = torch.eye(n, dtype=torch.bool, device=pos.device).unsqueeze(-1)
-    min_other = d.masked_fill(eye, float("inf")).amin(1)
+    min_other = nearest_other_hunter(ctx.geo.hunter_pos)
     out = torch.zeros_like(min_other)
     out = torch.where(min_other <= p.holding_far, p.holding_mid_penalty, out)
     out = torch.where(min_other < p.holding_near, p.holding_near_penalty, out)
@@ -166,14 +169,8 @@ def r_separation(ctx: RewardContext) -> torch.Tensor:
     """``separation_penalty`` while another hunter is within ``separation_radius`` (a
     collision at 1 m ends the game; 0 with a single hunter)."""
     p = ctx.params
-    pos = ctx.geo.hunter_pos
-    n = pos.shape[1]
-    if n < 2:
-        return torch.zeros(pos.shape[1:], dtype=pos.dtype, device=pos.device)
-    d = distance(pos.unsqueeze(2), pos.unsqueeze(1))  # [n, n, B]
-    eye = torch.eye(n, dtype=torch.bool, device=pos.device).unsqueeze(-1)
-    near = d.masked_fill(eye, float("inf")).amin(1) < p.separation_radius
-    return near.to(pos.dtype) * p.separation_penalty
+    near = nearest_other_hunter(ctx.geo.hunter_pos) < p.separation_radius
+    return near.to(ctx.geo.hunter_pos.dtype) * p.separation_penalty
 
 
 # --- evader --------------------------------------------------------------------------

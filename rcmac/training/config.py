@@ -8,6 +8,7 @@ schema when the algorithm is built (:func:`rcmac.algorithms.parse_algo_config`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -56,34 +57,29 @@ class JumpStartConfig:
             raise ValueError(f"until={self.until}: a share of the budget in (0, 1]")
 
 
-def jump_start_config(value, where: str) -> JumpStartConfig:
-    if isinstance(value, JumpStartConfig):
+def _from_mapping(cls, value, where: str):
+    """A ``cls`` dataclass from a mapping (what ``+train.play.evader={...}`` gives), with
+    unknown keys and bad values named after ``where``."""
+    if isinstance(value, cls):
         return value
+    names = [f.name for f in dataclasses.fields(cls)]
     if not isinstance(value, Mapping):
-        raise ValueError(f"{where}={value!r}: a mapping {{policy, steps, until}}")
-    unknown = sorted(set(value) - {"policy", "steps", "until"})
+        raise ValueError(f"{where}={value!r}: a mapping {{{', '.join(names)}}}")
+    unknown = sorted(set(value) - set(names))
     if unknown:
-        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: policy, steps, until")
+        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(names)}")
     try:
-        return JumpStartConfig(**value)
+        return cls(**{k: (dict(v) if isinstance(v, Mapping) else v) for k, v in value.items()})
     except (TypeError, ValueError) as err:
         raise ValueError(f"{where}: {err}") from err
+
+
+def jump_start_config(value, where: str) -> JumpStartConfig:
+    return _from_mapping(JumpStartConfig, value, where)
 
 
 def play_config(value, where: str) -> PlayConfig:
-    """A :class:`PlayConfig` from a mapping (the command line's ``+train.play.evader=...``),
-    with unknown keys and bad shares named."""
-    if isinstance(value, PlayConfig):
-        return value
-    if not isinstance(value, Mapping):
-        raise ValueError(f"{where}={value!r}: a mapping {{current, pool, scripted}}")
-    unknown = sorted(set(value) - {"current", "pool", "scripted"})
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: current, pool, scripted")
-    try:
-        return PlayConfig(**{k: (dict(v) if k == "scripted" else v) for k, v in value.items()})
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{where}: {err}") from err
+    return _from_mapping(PlayConfig, value, where)
 
 
 @dataclass
