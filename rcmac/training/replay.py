@@ -10,6 +10,8 @@ learners whose critic targets need it (MASAC).
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
@@ -117,3 +119,61 @@ def make_buffer(capacity: int, batch_size: int, device: torch.device | str = "cp
         batch_size=int(batch_size),
         generator=generator,
     )
+
+
+def _resized(rows: dict, size: int, copy, device=None) -> OrderedDict:
+    """A storage's flat state_dict with every tensor's first dimension made ``size`` by
+    ``copy(tensor)``; the TensorDict metadata (batch sizes, device) that torchrl keeps on
+    the OrderedDict follows, or the storage would come back without its batch size."""
+    out = OrderedDict((k, copy(v) if torch.is_tensor(v) else v) for k, v in rows.items())
+    meta = getattr(rows, "_metadata", None)
+    if meta is not None:
+        out._metadata = OrderedDict(
+            (k, {**m, "batch_size": torch.Size([size, *m["batch_size"][1:]]),
+                 **({"device": torch.device(device)} if device is not None
+                    and m.get("device") is not None else {})})
+            if isinstance(m, dict) and len(m.get("batch_size", ())) else (k, m)
+            for k, m in meta.items())
+    return out
+
+
+def buffer_state(buffer: TensorDictReplayBuffer) -> dict:
+    """``buffer``'s state_dict holding only the stored transitions, not the whole capacity.
+
+    The storage keeps its first ``len(buffer)`` rows (cloned, so that the saved file holds
+    no more than those); the write position (the writer's cursor and write count) and the
+    sampler are kept as they are, so :func:`load_buffer_state` puts back a buffer that
+    samples and writes exactly as this one. A full buffer is saved whole."""
+    state = buffer.state_dict()
+    storage = state.get("_storage", {})
+    rows = storage.get("_storage")
+    size = int(storage.get("_len", 0))
+    if isinstance(rows, dict) and rows and size < buffer.storage.max_size:
+        kept = _resized(rows, size, lambda v: v[:size].clone())
+        state = {**state, "_storage": {**storage, "_storage": kept}}
+    return state
+
+
+def load_buffer_state(buffer: TensorDictReplayBuffer, state: dict,
+                      device: torch.device | str = "cpu") -> None:
+    """Puts back a state from :func:`buffer_state` (or a full ``state_dict()``, as older
+    checkpoints hold): the stored rows are copied into a storage of the buffer's full
+    capacity on ``device``, so that writing continues in place."""
+    storage = state.get("_storage", {})
+    rows = storage.get("_storage")
+    if isinstance(rows, dict) and rows:
+        capacity = buffer.storage.max_size
+
+        def full(v: torch.Tensor) -> torch.Tensor:
+            if v.shape[0] > capacity:
+                raise ValueError(f"the replay holds {v.shape[0]} rows, more than this run's "
+                                 f"train.buffer_size={capacity}")
+            if v.shape[0] == capacity:
+                return v.to(device)
+            t = torch.zeros((capacity, *v.shape[1:]), dtype=v.dtype, device=device)
+            t[:v.shape[0]] = v
+            return t
+
+        state = {**state, "_storage": {**storage, "_storage": _resized(rows, capacity, full,
+                                                                        device)}}
+    buffer.load_state_dict(state)

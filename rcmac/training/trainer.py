@@ -40,7 +40,9 @@ from rcmac.training.logging import MetricsLogger
 from rcmac.training.opponents import OpponentPool, jump_start
 from rcmac.training.replay import (
     NextOtherAction,
+    buffer_state,
     group_transitions,
+    load_buffer_state,
     make_buffer,
     sample_newest,
 )
@@ -95,14 +97,6 @@ def _to(obj, device):
     if isinstance(obj, dict):
         return {k: _to(v, device) for k, v in obj.items()}
     return obj
-
-
-def _buffer_state_to(state: dict, device) -> dict:
-    """A replay buffer's state_dict with its storage's contents on ``device``."""
-    storage = state.get("_storage", {})
-    if device.type == "cpu" or "_storage" not in storage:
-        return state
-    return {**state, "_storage": {**storage, "_storage": _to(storage["_storage"], device)}}
 
 
 class Trainer:
@@ -240,14 +234,14 @@ class Trainer:
     def _buffers_state(self) -> dict | None:
         if not self.cfg.train.checkpoint_buffers:
             return None
-        return {g: b.state_dict() for g, b in self.buffers.items()}
+        return {g: buffer_state(b) for g, b in self.buffers.items()}  # the filled part
 
     def _load_buffers(self, state: dict | None) -> None:
         if state is None:
             raise CheckpointError("written with train.checkpoint_buffers=false, it holds no "
                                   "replay contents to resume from")
         for g, b in self.buffers.items():
-            b.load_state_dict(_buffer_state_to(state[g], self.device))
+            load_buffer_state(b, state[g], self.device)
 
     def _progress_state(self) -> dict[str, Any]:
         """The loop's own counters and clocks, and the losses not yet logged."""
