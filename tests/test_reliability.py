@@ -221,7 +221,8 @@ def test_default_run_folders_differ_for_jobs_started_in_the_same_second(tmp_path
     ("train.stop_capture_rate=nan", "train.stop_capture_rate=nan"),
     ("logger.init_timeout_s=nan", "logger.init_timeout_s=nan"),
     ("eval.hunters=foo", "eval.hunters='foo': the scripted hunters are intercept, pursuit"),
-    ("eval.evader=foo", "eval.evader='foo': the scripted evader are potential, straight"),
+    ("eval.evader=foo", "eval.evader='foo': the scripted evader are evasive, "
+                         "potential, straight"),
     ("eval.seed=-1", "eval.seed=-1: must be >= 0"),
     ("seed=99999999999999999999", "seed=99999999999999999999: must be < 2**63"),
 ])
@@ -254,8 +255,8 @@ def test_dataclasses_refuse_nan_and_inf_when_built_from_python():
 def test_rcmac_eval_checks_its_values_before_reading_the_checkpoint(tmp_path):
     for args, line in [
         (["episodes=0"], "rcmac-eval: episodes=0: must be >= 1 (test episodes)"),
-        (["evader=foo"], "rcmac-eval: evader='foo': the scripted evader are potential, "
-                         "straight (or null: the learned ones)"),
+        (["evader=foo"], "rcmac-eval: evader='foo': the scripted evader are evasive, "
+                         "potential, straight (or null: the learned ones)"),
         (["device=cuda:3"], "rcmac-eval: device='cuda:3': no CUDA device is available here; "
                             "use cpu"),
     ]:
