@@ -65,6 +65,7 @@ def run_training(cfg: DictConfig, overrides: list[str] | None = None) -> dict:
     command line's) it takes the budget, evaluation and logging keys.
     """
     from rcmac.training.config import ConfigError, validate_config
+    from rcmac.training.memory import check_memory
     from rcmac.training.trainer import Trainer
 
     state = None
@@ -73,6 +74,7 @@ def run_training(cfg: DictConfig, overrides: list[str] | None = None) -> dict:
         state = load_resumable(cfg.resume, map_location="cpu")
         cfg = resume_config(cfg, state, _task_overrides() if overrides is None else overrides)
     validate_config(cfg)
+    check_memory(cfg)  # the replay, games and networks fit, before any is allocated
     group = _sweep_group()
     if group and cfg.logger.get("group", "missing") is None:  # one sweep, one wandb group
         cfg.logger.group = group
