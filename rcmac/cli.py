@@ -259,6 +259,10 @@ def train(cfg: DictConfig) -> float:
         keep = ((run / "checkpoints" / "latest.pt").exists() and
                 f"; the checkpoints are intact\n  continue with: rcmac-train resume={run} "
                 "(it plays the test episodes again)")
+        partial = getattr(err, "partial", None)  # the test games that had ended
+        if partial:
+            print(f"rcmac-train: the {partial[1]} of {partial[2]} test games that had ended "
+                  f"are in {partial[0]} (marked partial)", file=sys.stderr)
         _fail(f"stopped by {signal.Signals(err.signum).name} outside the training loop"
               + (keep or "; nothing was trained yet"), 128 + err.signum)
     except (ConfigError, CheckpointError) as err:

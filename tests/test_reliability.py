@@ -441,3 +441,51 @@ def test_a_deleted_log_or_a_pipe_is_one_line_not_a_traceback_or_a_hang(finished,
     os.mkfifo(fifo)
     with pytest.raises(CheckpointError, match="fifo.pt: not a regular file"):
         load_checkpoint(fifo)  # (opening a FIFO for reading would wait for a writer)
+
+
+STOP_MID_TEST = """
+import os, signal
+import rcmac.evaluation.evaluate as ev
+play = ev.play_test_episodes
+def stopping(env, policy, **kw):  # SIGTERM once some test games have ended, not all
+    def act(td):
+        done = td.get("done", None)
+        if done is not None and done.any() and not done.all():
+            os.kill(os.getpid(), signal.SIGTERM)
+        return policy(td)
+    return play(env, act, **kw)
+ev.play_test_episodes = stopping
+from rcmac.cli import train
+train()
+"""
+
+
+def test_sigterm_in_the_test_episodes_writes_the_finished_games(tmp_path):
+    import json
+    import signal
+
+    run = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "-c", STOP_MID_TEST, *SMALL, "scenario=a", "env.num_envs=4",
+         "env.game.max_steps=200", "train.max_frames=64", "train.steps_per_batch=4",
+         "train.updates_per_batch=1", "train.batch_size=16", "train.warmup_frames=16",
+         "train.progress=false", "algo.hunters.num_cells=[16]", "algo.evader.num_cells=[16]",
+         "eval.episodes=64", "eval.hunters=intercept",  # (captures at different steps)
+         f"hydra.run.dir={run}"], capture_output=True, text=True, cwd=ROOT, timeout=300,
+        env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    assert proc.returncode == 128 + signal.SIGTERM, proc.stderr[-2000:]
+    partial = run / "eval" / "summary.partial.json"
+    s = json.loads(partial.read_text())
+    rows = (run / "eval" / "episodes.partial.csv").read_text().splitlines()[1:]
+    assert s["partial"] is True and s["episodes_planned"] == 64
+    assert 0 < s["episodes_finished"] == s["episodes"] == len(rows) < 64
+    assert 0 <= s["capture_rate"] <= 1 and "capture_rate_ci95" in s
+    lines = proc.stderr.strip().splitlines()
+    assert lines[-3] == (f"rcmac-train: the {len(rows)} of 64 test games that had ended are in "
+                         f"{partial} (marked partial)")
+    assert lines[-2].endswith("the checkpoints are intact")
+    assert lines[-1].startswith(f"  continue with: rcmac-train resume={run}")
+    assert not (run / "eval" / "summary.json").exists()
+    run_training(compose_cfg(tmp_path / "h", f"resume={run}"))  # finishes the test
+    assert json.loads((run / "eval" / "summary.json").read_text())["episodes"] == 64
+    assert not partial.exists() and not (run / "eval" / "episodes.partial.csv").exists()

@@ -53,7 +53,8 @@ def test_buffer_state_keeps_the_fill_and_continues_identically(tmp_path):
     assert state["_storage"]["_storage"]["state"].shape[0] == 50
     again = make_buffer(50, 8)
     load_buffer_state(again, state)
-    assert again.write_count == 70 and torch.equal(again.storage[:]["state"], ring.storage[:]["state"])
+    assert again.write_count == 70
+    assert torch.equal(again.storage[:]["state"], ring.storage[:]["state"])
 
 
 def test_checkpoint_size_follows_the_fill_and_resume_is_identical(tmp_path):

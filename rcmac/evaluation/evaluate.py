@@ -43,22 +43,29 @@ def play_test_episodes(env, policy, *, deterministic: bool = False, record: int 
     td = env.reset()
     path_h = [td.get((HUNTERS, "eta"))[:k, :, :3].cpu()]
     path_e = [td.get((EVADER, "eta"))[:k, 0, :3].cpu()]
-    with set_exploration_type(kind):
-        for _ in range(env.game.max_steps):
-            td = env.step(policy(td))
-            nxt = td.get("next")
-            live = ~ended
-            for g in GROUPS:
-                sums[g] += torch.where(live, nxt.get((g, "reward")).mean(dim=(-2, -1)), 0.0)
-            done = nxt.get("done").view(B) & live
-            outcome = torch.where(done, nxt.get("outcome").view(B), outcome)
-            steps = torch.where(done, nxt.get("step_count").view(B), steps)
-            path_h.append(nxt.get((HUNTERS, "eta"))[:k, :, :3].cpu())
-            path_e.append(nxt.get((EVADER, "eta"))[:k, 0, :3].cpu())
-            ended |= done
-            if ended.all():
-                break
-            td = env.step_mdp(td)
+    try:
+        with set_exploration_type(kind):
+            for _ in range(env.game.max_steps):
+                td = env.step(policy(td))
+                nxt = td.get("next")
+                live = ~ended
+                for g in GROUPS:
+                    sums[g] += torch.where(live, nxt.get((g, "reward")).mean(dim=(-2, -1)), 0.0)
+                done = nxt.get("done").view(B) & live
+                outcome = torch.where(done, nxt.get("outcome").view(B), outcome)
+                steps = torch.where(done, nxt.get("step_count").view(B), steps)
+                path_h.append(nxt.get((HUNTERS, "eta"))[:k, :, :3].cpu())
+                path_e.append(nxt.get((EVADER, "eta"))[:k, 0, :3].cpu())
+                ended |= done
+                if ended.all():
+                    break
+                td = env.step_mdp(td)
+    except BaseException as err:  # a signal mid-game: the games that had ended, for the caller
+        err.finished_episodes = [
+            Episode(index=b + 1, outcome=int(outcome[b]), steps=int(steps[b]),
+                    hunters_reward=float(sums[HUNTERS][b]), evader_reward=float(sums[EVADER][b]))
+            for b in ended.nonzero().flatten().tolist()]
+        raise
     episodes = [
         Episode(index=b + 1, outcome=int(outcome[b]), steps=int(steps[b]),
                 hunters_reward=float(sums[HUNTERS][b]), evader_reward=float(sums[EVADER][b]))
@@ -74,6 +81,8 @@ def play_test_episodes(env, policy, *, deterministic: bool = False, record: int 
 def evaluation_summary(episodes: list[Episode]) -> dict:
     s = summarize(episodes)
     n = len(episodes)
+    if n == 0:
+        return s
     captured = sum(e.captured for e in episodes)
     lo, hi = wilson_interval(captured, n)
     s["capture_rate_ci95"] = [lo, hi]
@@ -87,6 +96,8 @@ def write_evaluation(out_dir: Path, episodes: list[Episode], trajs: list[GameTra
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = {**evaluation_summary(episodes), **(extra or {})}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    for stale in (PARTIAL, "episodes.partial.csv"):  # of a test stopped earlier
+        (out_dir / stale).unlink(missing_ok=True)
     with (out_dir / "episodes.csv").open("w") as f:
         f.write("index,outcome,steps,hunters_reward,evader_reward\n")
         for e in episodes:
@@ -128,11 +139,43 @@ def evaluate_algorithms(cfg, algos: dict, *, episodes: int, deterministic: bool 
     env = make_env(cfg.env, with_start_jitter(cfg.scenario, start_jitter), seed=seed,
                    num_envs=int(episodes), device=device, compile_step=False)
     policy = evaluation_policy(env, algos, hunters, evader)
-    eps, trajs = play_test_episodes(env, policy, deterministic=deterministic, record=trajectories)
     opponents = {HUNTERS: hunters or algos[HUNTERS].name, EVADER: evader or algos[EVADER].name}
-    return write_evaluation(out_dir, eps, trajs, env, figures_dir=figures_dir, extra={
-        "scenario": env.scenario.name, "players": opponents, "deterministic": deterministic,
-        "seed": seed})
+    extra = {"scenario": env.scenario.name, "players": opponents,
+             "deterministic": deterministic, "seed": seed}
+    try:
+        eps, trajs = play_test_episodes(env, policy, deterministic=deterministic,
+                                        record=trajectories)
+    except BaseException as err:
+        if not isinstance(err, Exception) and hasattr(err, "finished_episodes"):
+            write_partial_evaluation(out_dir, err, int(episodes), extra)
+        raise
+    return write_evaluation(out_dir, eps, trajs, env, figures_dir=figures_dir, extra=extra)
+
+
+PARTIAL = "summary.partial.json"
+
+
+def write_partial_evaluation(out_dir: Path, err: BaseException, planned: int,
+                             extra: dict) -> Path:
+    """The games that had ended when ``err`` (a signal: SIGTERM, SIGINT) stopped the test
+    episodes, as ``out_dir/summary.partial.json`` and ``episodes.partial.csv``, marked
+    ``"partial": true``; ``summary.json`` is left to a complete test. Short games end first,
+    so these rates lean towards the quick outcomes. Sets ``err.partial = (path, finished,
+    planned)`` for the message."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    eps = err.finished_episodes
+    summary = {**evaluation_summary(eps), **extra, "partial": True,
+               "episodes_planned": planned, "episodes_finished": len(eps)}
+    path = out_dir / PARTIAL
+    path.write_text(json.dumps(summary, indent=2))
+    with (out_dir / "episodes.partial.csv").open("w") as f:
+        f.write("index,outcome,steps,hunters_reward,evader_reward\n")
+        for e in eps:
+            f.write(f"{e.index},{e.outcome},{e.steps},{e.hunters_reward:.4f},"
+                    f"{e.evader_reward:.4f}\n")
+    err.partial = (path, len(eps), planned)
+    return path
 
 
 def with_start_jitter(scenario, start_jitter: float | None):
