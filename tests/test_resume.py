@@ -211,3 +211,60 @@ def test_resumed_run_continues_its_wandb_run(tmp_path, monkeypatch):
     assert state["wandb_run_id"] == first
     runs = sorted(p.name for p in (tmp_path / "wandb").glob("offline-run-*"))
     assert len(runs) == 2 and all(r.endswith(first) for r in runs)
+
+
+@pytest.mark.slow
+def test_resumes_killed_at_random_moments_keep_the_history_and_finish(uninterrupted, tmp_path):
+    """SIGKILL a resume at seeded random moments (while it imports, rewrites the metrics,
+    trains or writes a checkpoint), several times; after each kill the metrics written up to
+    the newest checkpoint are those of the run never interrupted, and the last resume ends
+    with the same run."""
+    import random
+    import shutil
+
+    rng = random.Random(15)
+    run = tmp_path / "killed"
+    code, _ = start_and_signal(run, signal.SIGKILL)
+    assert code == -signal.SIGKILL
+    # how long a whole resume takes here: the kills fall inside that span
+    shutil.copytree(run, tmp_path / "timed")
+    start = time.time()
+    assert run_cli(f"resume={tmp_path / 'timed'}", f"hydra.run.dir={tmp_path / 'h'}"
+                   ).returncode == 0
+    span = time.time() - start
+    whole = {k: read_rows(uninterrupted / "metrics" / f"{k}.csv") for k in ("train", "episodes")}
+    deadline = time.time() + 10 * span + 120
+    kills, batch = 0, 10
+    for attempt in range(5):
+        # every other try (while checkpoints lie ahead) just after the next interval
+        # checkpoint appears: inside training, a log row or the next write; else a moment
+        # anywhere in the resume's span (imports, metric rewrites, test episodes)
+        ahead = [b for b in (20, 30) if b > batch]
+        when = ((f"ckpt_{ahead[0]:08d}.pt", rng.uniform(0.0, 0.3)) if ahead and attempt % 2 == 0
+                else (None, rng.uniform(0.05, 0.9) * span))
+        proc = subprocess.Popen(cli(f"resume={run}", f"hydra.run.dir={tmp_path / 'h'}"),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                env=env(), cwd=ROOT)
+        if when[0] is not None:
+            while not (run / "checkpoints" / when[0]).exists() and proc.poll() is None and \
+                    time.time() < deadline:
+                time.sleep(0.005)
+        try:
+            proc.wait(timeout=when[1])
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        err = proc.communicate(timeout=60)[1]
+        assert proc.returncode in (0, -signal.SIGKILL), (attempt, when, err[-2000:])
+        kills += proc.returncode == -signal.SIGKILL
+        state = load_checkpoint(run / "checkpoints" / "latest.pt")
+        batch = state["counters"]["batches"]
+        print(f"resume {attempt}: killed at {when}, status {proc.returncode}, latest: batch "
+              f"{batch}")
+        for k, n in state["log_rows"].items():
+            rows = read_rows(run / "metrics" / f"{k}.csv")
+            assert len(rows) >= n and rows[:n] == whole[k][:n], (attempt, when, k)
+        assert time.time() < deadline, "the resumes took too long"
+    assert kills >= 2, f"only {kills} of 5 resumes were killed before they ended"
+    proc = run_cli(f"resume={run}", f"hydra.run.dir={tmp_path / 'h'}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert_same_run(uninterrupted, run)
