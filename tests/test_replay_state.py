@@ -19,7 +19,7 @@ def _rows(n: int, start: int = 0) -> TensorDict:
                                        [n, 2]), "state": x[:, None].expand(n, 3)}, [n])
 
 
-def _same_future(a, b, gen_a, gen_b):
+def _same_future(a, b):
     """Both buffers draw the same batches and write at the same place from here on."""
     for _ in range(3):
         assert torch.equal(a.sample()["state"], b.sample()["state"])
@@ -45,7 +45,7 @@ def test_buffer_state_keeps_the_fill_and_continues_identically(tmp_path):
         a = make_buffer(100_000, 8, generator=torch.Generator().manual_seed(1))
         a.load_state_dict(big.state_dict())
         assert len(b) == 160 and len(b.storage._storage) == 100_000
-        _same_future(a, b, None, gen_b)
+        _same_future(a, b)
     # a wrapped (full) buffer is saved whole, its cursor kept
     ring = make_buffer(50, 8)
     ring.extend(_rows(70))

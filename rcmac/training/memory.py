@@ -46,7 +46,7 @@ def available_bytes(device: str = "cpu") -> tuple[int, str]:
 
 
 def _mlp_params(dims: list[int]) -> int:
-    return sum(a * b + b for a, b in zip(dims, dims[1:]))
+    return sum(a * b + b for a, b in zip(dims, dims[1:], strict=False))
 
 
 def estimate_memory(cfg) -> dict[str, dict]:
