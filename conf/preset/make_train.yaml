@@ -1,6 +1,8 @@
 # @package _global_
 # `make train`: RCMAC on both sides in scenario A, sized for about 12 minutes of training
-# on a 2-core CPU, then 500 test episodes. The evidence behind each value: docs/training.md.
+# on a 2-core CPU, then 500 test episodes against the co-trained opponent and the
+# fixed-opponent panel. The evidence behind each value (and why the recipe, +preset=hunt,
+# is not the default yet): docs/training.md.
 defaults:
   - override /scenario: a
   - override /algo: rcmac
@@ -14,6 +16,7 @@ train:
   updates_per_batch: 8    # one update per group per env step (per 32 frames)
   batch_size: 256
   buffer_size: 100000
+  panel_every_min: 2.0    # the fixed-opponent panel during training: checkpoints/best.pt
 algo:
   hunters:
     num_cells: [128, 128]
@@ -21,3 +24,5 @@ algo:
     num_cells: [128, 128]
 eval:
   episodes: 500
+  panel: true             # final.pt and best.pt against every scripted opponent, 500 games
+  scripted_episodes: 500  # per cell, at the fixed start and at 10 m jitter
