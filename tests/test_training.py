@@ -11,14 +11,9 @@ from hydra import compose, initialize_config_dir
 
 from rcmac.checkpoint import CheckpointError, load_checkpoint
 from rcmac.cli import CONF_DIR, run_training
+from tests.conftest import TINY_RUN
 
-TINY = [
-    "scenario=b", "env.num_envs=4", "env.game.max_steps=30", "train.episodes=6",
-    "train.steps_per_batch=4", "train.updates_per_batch=2", "train.batch_size=16",
-    "train.warmup_frames=16", "train.progress=false", "train.log_every_batches=2",
-    "algo.hunters.num_cells=[32,32]", "algo.evader.num_cells=[32,32]",
-    "eval.episodes=6", "eval.trajectories=2",
-]
+TINY = TINY_RUN  # (tests/conftest.py)
 
 
 def compose_cfg(run_dir, *extra, drop=()):
