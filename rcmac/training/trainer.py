@@ -309,8 +309,7 @@ class Trainer:
         try:
             results = play_panel(c.env, c.scenario, self.algos, episodes=int(t.panel_episodes),
                                  jitters=list(t.panel_jitters), seed=int(c.eval.seed),
-                                 device=str(self.device), groups=[
-                                     g for g in self.learning])
+                                 device=str(self.device), groups=list(self.learning))
         finally:
             set_rng_state(saved)
         score = panel_score(results)
