@@ -103,3 +103,11 @@ def test_motion_features_hold_relative_velocity_and_near_field():
     with pytest.raises(ValueError, match="near_field_radius"):
         AUVHuntEnv("A", num_envs=1, game={"near_field_radius": -1.0})
     assert not math.isnan(float(obs.sum()))
+
+
+def test_shaping_that_keeps_the_last_potential_rewards_ending_close():
+    phi_prev, phi = torch.tensor([-3.0]), torch.tensor([-2.0])
+    done = torch.tensor([int(Outcome.CAPTURED)])
+    kept = potential_difference(phi_prev, phi, done, 0.9, terminal_zero=False)
+    torch.testing.assert_close(kept, torch.tensor([0.9 * -2.0 + 3.0]))
+    assert float(kept) < float(potential_difference(phi_prev, phi, done, 0.9))

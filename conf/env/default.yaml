@@ -36,6 +36,7 @@ reward:
   evading_farther: -1.0
   # outcome and potential-based terms (docs/game.md#shaped-rewards); used by +preset=hunt
   shaping_gamma: 0.99               # gamma of F = gamma Phi(s') - Phi(s): the learners' own
+  shaping_terminal_zero: true       # Phi = 0 at the end of a game (the invariant form)
   closing_gain: 1.0                 # hunters: Phi = -gain * D / closing_scale
   closing_scale: 10.0               # metres per unit of potential
   closing_own: 1.0                  # D = own d_i + centroid |c - e| + farthest max_j d_j

@@ -140,6 +140,7 @@ class RewardParams:
     evading_farther: float = -1.0
     # --- outcome and potential-based terms (docs/game.md#shaped-rewards), off by default
     shaping_gamma: float = 0.99  # gamma of F = gamma Phi(s') - Phi(s): use the learners' own
+    shaping_terminal_zero: bool = True  # Phi = 0 at the end of a game (the invariant form)
     closing_gain: float = 1.0  # hunters' Phi = -gain * D / closing_scale
     closing_scale: float = 10.0  # metres per unit of potential
     closing_own: float = 1.0  # D = own * d_i + centroid * |c - e| + farthest * max_j d_j

@@ -133,11 +133,15 @@ def r_finish(ctx: RewardContext) -> torch.Tensor:
 
 # --- potential-based shaping (Ng, Harada & Russell 1999) -----------------------------
 def potential_difference(phi_prev: torch.Tensor, phi: torch.Tensor, outcome: torch.Tensor,
-                         gamma: float) -> torch.Tensor:
+                         gamma: float, terminal_zero: bool = True) -> torch.Tensor:
     """``F = gamma Phi(s') - Phi(s)``, with ``Phi = 0`` at every terminal state (any outcome
     but RUNNING; timeouts are terminal here). Over a game the discounted sum of F
     telescopes to ``-Phi(s_0)``, whatever the players do: the shaping changes no optimal
-    policy and no equilibrium (Devlin & Kudenko 2011), only how fast they are found."""
+    policy and no equilibrium (Devlin & Kudenko 2011), only how fast they are found.
+    ``terminal_zero=False`` keeps the last state's own potential: the sum is then
+    ``gamma^T Phi(s_T) - Phi(s_0)``, which also rewards ending close (not invariant)."""
+    if not terminal_zero:
+        return gamma * phi - phi_prev
     running = outcome == int(Outcome.RUNNING)
     return gamma * torch.where(running, phi, 0.0) - phi_prev
 
@@ -161,7 +165,8 @@ def r_closing(ctx: RewardContext) -> torch.Tensor:
     k = p.closing_gain / p.closing_scale
     phi_prev = -k * team_distance(g.dist_prev, g.centroid_dist_prev, p)
     phi = -k * team_distance(g.dist, g.centroid_dist, p)
-    return potential_difference(phi_prev, phi, ctx.outcome, p.shaping_gamma)
+    return potential_difference(phi_prev, phi, ctx.outcome, p.shaping_gamma,
+                                p.shaping_terminal_zero)
 
 
 @hunter_term("separation")
@@ -190,7 +195,7 @@ def r_escaping(ctx: RewardContext) -> torch.Tensor:
     p, g = ctx.params, ctx.geo
     k = p.escaping_gain / p.closing_scale
     return potential_difference(-k * g.target_dist_prev, -k * g.target_dist, ctx.outcome,
-                                p.shaping_gamma)
+                                p.shaping_gamma, p.shaping_terminal_zero)
 
 
 @evader_term("outcome")
