@@ -15,7 +15,8 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev,all]'
 	@touch $(STAMP)
 
-# RCMAC on both sides in scenario A (about 12 min of training), then 500 test episodes.
+# RCMAC on both sides in scenario A (about 12 min of training), then 500 test episodes and the
+# fixed-opponent panel (every scripted opponent, 500 games per cell) for final.pt and best.pt.
 train: install
 	$(VENV)/bin/rcmac-train +preset=make_train
 
