@@ -226,15 +226,9 @@ def test_default_run_folders_differ_for_jobs_started_in_the_same_second(tmp_path
     ("seed=99999999999999999999", "seed=99999999999999999999: must be < 2**63"),
 ])
 def test_nan_inf_and_eval_values_are_refused_before_training(tmp_path, override, message):
-    from rcmac.training.config import ConfigError, validate_config
+    from tests.test_validation import assert_refused_in_one_line
 
-    cfg = compose_cfg(tmp_path, override)
-    if message is None:
-        validate_config(cfg)
-        return
-    with pytest.raises(ConfigError) as info:
-        validate_config(cfg)
-    assert message in str(info.value) and "\n" not in str(info.value)
+    assert_refused_in_one_line(tmp_path, override, message)
 
 
 def test_dataclasses_refuse_nan_and_inf_when_built_from_python():

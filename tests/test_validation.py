@@ -43,6 +43,12 @@ ROOT = Path(__file__).resolve().parents[1]
     ("seed=-1", "seed=-1: must be >= 0"),
 ])
 def test_out_of_range_values_are_named(tmp_path, override, message):
+    assert_refused_in_one_line(tmp_path, override, message)
+
+
+def assert_refused_in_one_line(tmp_path, override: str, message: str | None) -> None:
+    """``override`` passes validation (``message`` None) or fails with one line holding
+    ``message``."""
     cfg = compose_cfg(tmp_path, override)
     if message is None:
         validate_config(cfg)
