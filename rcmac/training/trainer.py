@@ -144,11 +144,12 @@ class Trainer:
             gen = torch.Generator(device=self.env.device)
             gen.manual_seed(int(c.seed) + 104729)
             self._jump_generator = gen
-            for g, j in to_plain(c.train.jump_start).items():
+            self._jump_cfgs = {g: jump_start_config(j, f"train.jump_start.{g}")
+                               for g, j in to_plain(c.train.jump_start).items()}
+            for g, j in self._jump_cfgs.items():
                 if g not in members:
                     raise ValueError(f"train.jump_start.{g}: no such group")
-                members[g] = self.jump_starts[g] = jump_start(
-                    g, members[g], jump_start_config(j, f"train.jump_start.{g}"), self.env, gen)
+                members[g] = self.jump_starts[g] = jump_start(g, members[g], j, self.env, gen)
         self.policy = JointPolicy(members)
         self.buffers = {
             g: make_buffer(c.train.buffer_size, c.train.batch_size, self.device)
@@ -496,7 +497,7 @@ class Trainer:
         """Lower each guide's horizon with the budget used (linear to 0 at ``until``)."""
         used = self.budget_used()
         for g, j in self.jump_starts.items():
-            cfg = jump_start_config(self.cfg.train.jump_start[g], f"train.jump_start.{g}")
+            cfg = self._jump_cfgs[g]
             j.horizon_max = round(cfg.steps * max(0.0, 1.0 - used / cfg.until))
 
     def budget_used(self) -> float:
