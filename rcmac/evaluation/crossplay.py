@@ -80,7 +80,7 @@ class Source:
 
 
 def _check_same_game(sources: Sequence[Source]) -> dict:
-    games = [(s, s.game()) for s in sources if s.game() is not None]
+    games = [(s, s.game()) for s in sources if not s.scripted]
     if not games:
         raise ValueError("cross-play needs at least one checkpoint (the game's settings come "
                          "from it)")
