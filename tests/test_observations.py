@@ -86,3 +86,46 @@ def test_initial_headings_face_evader_and_target():
         assert h[i, 3].item() == pytest.approx(expected, abs=1e-6)
     assert e[3].item() == pytest.approx(math.atan2(502 - 55, 100 - 350), abs=1e-6)
     assert (td["hunters", "eta"][..., 4:] == 0).all() and (td["evader", "eta"][..., 4:] == 0).all()
+
+
+def test_body_frame_measures_bearings_and_velocities_from_own_heading():
+    """``game.body_frame``: the hunter heading +Y sees an evader 150 m ahead-right at bearing
+    -90 deg turned into its own axes; the evader's velocity becomes (forward, left, up)."""
+    env = AUVHuntEnv("A", num_envs=1, game={"body_frame": True, "observe_velocity": True})
+    td = start_from(env, [eta_row(200, 100, 80, psi=math.pi / 2, u=1.0)],
+                    eta_row(350, 100, 65, psi=math.pi, u=2.0))
+    h = td["hunters", "observation"][0, 0]
+    # world vector (150, 0, -15); in the hunter's axes (forward +Y, left -X): (0, -150, -15)
+    assert h[8:12].tolist() == pytest.approx([-1.0, 0.0, 150 / 500, -15 / 200], abs=1e-6)
+    # evader velocity (-2, 0, 0) minus own (0, 1, 0) = (-2, -1, 0): forward -1, left +2
+    assert h[12:15].tolist() == pytest.approx([-1 / 2.7, 2 / 2.7, 0.0], abs=1e-6)
+    # the evader heading -X: T at world (-250, 402) is forward 250, left -402
+    e = td["evader", "observation"][0, 0]
+    dp = math.hypot(250, 402)
+    assert e[15:19].tolist() == pytest.approx([-402 / dp, 250 / dp, dp / 500, 110 / 200],
+                                              abs=1e-6)
+
+
+def test_body_frame_is_blind_to_turning_the_world():
+    """Turning every vehicle about the vertical axis leaves the body-frame bearings and
+    velocities unchanged (the world-frame ones turn with it)."""
+    def play(turn, body):
+        env = AUVHuntEnv("B", num_envs=1, game={"body_frame": body, "observe_velocity": True})
+        c, s = math.cos(turn), math.sin(turn)
+
+        def row(x, y, z, psi, u):
+            x, y = 250 + c * (x - 250) - s * (y - 250), 250 + s * (x - 250) + c * (y - 250)
+            return eta_row(x, y, z, psi=psi + turn, u=u)
+        hunters = [row(200, 200, 50, 0.3, 1.0), row(220, 260, 60, -1.0, 2.0),
+                   row(300, 230, 70, 2.0, 0.5), row(260, 300, 90, 0.0, 1.5)]
+        td = start_from(env, hunters, row(250, 250, 100, 1.2, 2.0))
+        return td["hunters", "observation"][0, :, 8:-1], td["evader", "observation"][0, 0, 8:-1]
+
+    h0, e0 = play(0.0, True)
+    h1, e1 = play(0.7, True)
+    # the evader's to-target block is not rotation invariant (T stays put): compare the rest
+    assert torch.allclose(h0, h1, atol=1e-5)
+    assert torch.allclose(e0[:28], e1[:28], atol=1e-5)
+    w0, _ = play(0.0, False)
+    w1, _ = play(0.7, False)
+    assert not torch.allclose(w0, w1, atol=1e-3)

@@ -111,3 +111,17 @@ def test_shaping_that_keeps_the_last_potential_rewards_ending_close():
     kept = potential_difference(phi_prev, phi, done, 0.9, terminal_zero=False)
     torch.testing.assert_close(kept, torch.tensor([0.9 * -2.0 + 3.0]))
     assert float(kept) < float(potential_difference(phi_prev, phi, done, 0.9))
+
+
+@pytest.mark.parametrize("scenario", ["a", "b"])
+def test_the_recipe_pays_its_own_terms_and_none_of_the_papers(scenario):
+    """``+preset=hunt`` composes onto env/default's term maps (Hydra merges maps): the game
+    it builds must pay the outcome and potential terms only, not the paper's farmable dense
+    terms beside them."""
+    from rcmac.api import make_env
+
+    env = make_env(scenario, overrides=["+preset=hunt"])
+    hunters = {name for name, _, _ in env.reward_fn.hunter_terms}
+    evader = {name for name, _, _ in env.reward_fn.evader_terms}
+    assert hunters == {"closing", "separation", "finish"}
+    assert evader == {"escaping", "outcome"}

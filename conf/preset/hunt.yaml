@@ -12,8 +12,11 @@ env:
     shaping_gamma: 0.99
     closing_gain: 5.0      # 0.5 per metre: the closing term that taught MASAC to capture
     escaping_gain: 5.0
-    hunter_terms: {closing: 1.0, separation: 1.0, finish: 1.0}
-    evader_terms: {escaping: 1.0, outcome: 1.0}
+    # Hydra merges these maps into env/default's, so the paper's terms are switched off by
+    # name (weight 0 drops a term); a map here cannot remove them
+    hunter_terms: {encircle: 0.0, holding: 0.0, hunting: 0.0, closing: 1.0, separation: 1.0,
+                   finish: 1.0}
+    evader_terms: {evading: 0.0, opposed: 0.0, escaping: 1.0, outcome: 1.0}
 scenario:
   start_jitter: 30.0
 algo:

@@ -12,6 +12,9 @@ Layout of one agent's observation (fixed; documented in ``docs/game.md``):
 * with ``near_field_radius`` R, for every other agent j, 1 more: ``min(d_ij, R) / R``, so
   that distances of a few metres (contact is 1 m) are not lost in ``d / 500 m``;
 * the evader only: the same 4 features towards the target T;
+* with ``body_frame``, every bearing ``phi`` above is measured from the observer's heading
+  (``phi - psi_i``) and the relative velocities are in its own horizontal axes (forward,
+  left, up): the same information, turned so that steering towards j reads off one feature;
 * last, the fraction of the episode's time already used, ``t / max_steps``.
 
 The global ``"state"`` is every vehicle's scaled eta (8 features each, hunters in
@@ -72,8 +75,10 @@ class Observer:
         max_steps: int,
         observe_velocity: bool = False,
         near_field_radius: float | None = None,
+        body_frame: bool = False,
     ):
         self.n_hunters = n_hunters
+        self.body_frame = bool(body_frame)
         self.observe_velocity = bool(observe_velocity)
         self.near_field_radius = None if near_field_radius is None else float(near_field_radius)
         self.per_other = per_other_dim(self.observe_velocity, self.near_field_radius is not None)
@@ -111,6 +116,11 @@ class Observer:
         cos_phi = torch.where(safe, dx * inv, 1.0)
         return torch.stack((sin_phi, cos_phi, d_p / self.len_scale, dz / self.box[2]))
 
+    @staticmethod
+    def to_body(x, y, cos_psi, sin_psi):
+        """The horizontal world vector ``(x, y)`` in axes turned by heading psi (forward, left)."""
+        return x * cos_psi + y * sin_psi, y * cos_psi - x * sin_psi
+
     def __call__(self, eta: torch.Tensor, steps: torch.Tensor):
         """Observations of both groups and the global state.
 
@@ -128,13 +138,22 @@ class Observer:
         pos = eta[:3]  # [3, n, B]
         others = pos.index_select(1, self.others).view(3, n, n - 1, B)
         d = others - pos.unsqueeze(2)  # [3, n, n-1, B]: vector i -> j
-        rel = self.relative_features(d[0], d[1], d[2])  # [4, n, n-1, B]
+        cos_psi, sin_psi = torch.cos(eta[PSI]), torch.sin(eta[PSI])  # [n, B]
+        if self.body_frame:
+            dx, dy = self.to_body(d[0], d[1], cos_psi.unsqueeze(1), sin_psi.unsqueeze(1))
+            rel = self.relative_features(dx, dy, d[2])  # [4, n, n-1, B]
+        else:
+            rel = self.relative_features(d[0], d[1], d[2])  # [4, n, n-1, B]
         extra = []
         if self.observe_velocity:
-            psi, u = eta[PSI], eta[U]
-            vel = torch.stack((u * torch.cos(psi), u * torch.sin(psi), eta[W]))  # [3, n, B]
+            u = eta[U]
+            vel = torch.stack((u * cos_psi, u * sin_psi, eta[W]))  # [3, n, B]
             v_other = vel.index_select(1, self.others).view(3, n, n - 1, B)
-            extra.append((v_other - vel.unsqueeze(2)) * self.inv_v_scale)
+            dv = v_other - vel.unsqueeze(2)  # [3, n, n-1, B]
+            if self.body_frame:
+                vx, vy = self.to_body(dv[0], dv[1], cos_psi.unsqueeze(1), sin_psi.unsqueeze(1))
+                dv = torch.stack((vx, vy, dv[2]))
+            extra.append(dv * self.inv_v_scale)
         if self.near_field_radius is not None:
             dist = torch.linalg.vector_norm(d, dim=0, keepdim=True)
             extra.append(dist.clamp(max=self.near_field_radius) / self.near_field_radius)
@@ -149,7 +168,10 @@ class Observer:
         )
         tx, ty, tz = self.target
         e = eta[:3, nh:]  # [3, 1, B]
-        to_target = self.relative_features(tx - e[0], ty - e[1], tz - e[2])  # [4, 1, B]
+        tdx, tdy = tx - e[0], ty - e[1]
+        if self.body_frame:
+            tdx, tdy = self.to_body(tdx, tdy, cos_psi[nh:], sin_psi[nh:])
+        to_target = self.relative_features(tdx, tdy, tz - e[2])  # [4, 1, B]
         evader_obs = torch.cat((own[:, nh:], rel[:, nh:], to_target, t_frac.unsqueeze(1)), dim=0)
         state = torch.cat((own.transpose(0, 1).reshape(OWN_DIM * n, B), t_frac), dim=0)
         return hunter_obs, evader_obs, state

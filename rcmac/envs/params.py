@@ -61,6 +61,9 @@ class GameParams:
         collision_radius: two hunters closer than this (closest approach) collide (m).
         observe_velocity: every agent also sees the others' velocities relative to its own.
         near_field_radius: every agent also sees ``min(d, R) / R`` to each other (m), or None.
+        body_frame: bearings (and relative velocities) are measured from the observer's own
+            heading instead of the world's +X axis: "turn towards it" becomes a function of
+            one feature (sin of the relative bearing) instead of a product of two.
     """
 
     box: tuple[float, float, float] = (500.0, 500.0, 200.0)
@@ -79,6 +82,7 @@ class GameParams:
     collision_radius: float = 1.0
     observe_velocity: bool = False
     near_field_radius: float | None = None
+    body_frame: bool = False
 
     def __post_init__(self) -> None:
         self.box = tuple(float(b) for b in self.box)
