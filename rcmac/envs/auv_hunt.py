@@ -235,6 +235,8 @@ class AUVHuntEnv(EnvBase):
                 near = (hunters - evader.unsqueeze(1)).norm(dim=-1) < scen.random_margin
                 fresh = lo + (hi - lo) * torch.rand(n, nh, 3, generator=g, device=dev, dtype=f)
                 hunters = torch.where(near.unsqueeze(-1), fresh, hunters)
+        if scen.start_scale != 1.0:
+            hunters = evader.unsqueeze(1) + scen.start_scale * (hunters - evader.unsqueeze(1))
         if scen.start_jitter > 0:
             j = scen.start_jitter
             hunters = hunters + (2 * torch.rand(hunters.shape, generator=g, device=dev, dtype=f)
@@ -436,6 +438,43 @@ class AUVHuntEnv(EnvBase):
     def group_map(self) -> dict[str, list[str]]:
         """TorchRL-style group map: agent names per group."""
         return {HUNTERS: [f"hunter_{i}" for i in range(self.n_hunters)], EVADER: ["evader"]}
+
+    #: what :meth:`set_stage` may change during training (a curriculum): game parameters,
+    #: scenario fields, and the evader's top speed
+    STAGE_KEYS = ("capture_contact_radius", "capture_centroid_radius", "capture_ring_radius",
+                  "start_jitter", "start_scale", "evader_v_max")
+
+    def set_stage(self, **values: float) -> None:
+        """Change the rules between batches (docs/training.md#curriculum): any of
+        :attr:`STAGE_KEYS`. Games in progress continue under the new values; starts drawn
+        from now on use them. Observation scales stay those of the configured game, so a
+        feature means the same thing at every stage."""
+        unknown = set(values) - set(self.STAGE_KEYS)
+        if unknown:
+            raise ValueError(f"set_stage: unknown key(s) {sorted(unknown)}; "
+                             f"a curriculum can move {', '.join(self.STAGE_KEYS)}")
+        if self.compile_step and values:
+            raise ValueError("a curriculum changes the rules between batches, which a compiled "
+                             "step would recompile each time; set env.compile_step=false")
+        game = {k: float(v) for k, v in values.items() if k in _GAME_FIELDS}
+        scen = {k: float(v) for k, v in values.items() if k in ("start_jitter", "start_scale")}
+        if game:
+            self.game = dataclasses.replace(self.game, **game)  # (validated again)
+        if scen:
+            self.scenario = dataclasses.replace(self.scenario, **scen)
+        if "evader_v_max" in values:
+            v = float(values["evader_v_max"])
+            if not v > 0:
+                raise ValueError(f"set_stage: evader_v_max={v} must be > 0 (m/s)")
+            self._v_max[-1] = v  # (_v_max_col is a view of it)
+
+    def stage(self) -> dict[str, float]:
+        """The current values of :attr:`STAGE_KEYS`."""
+        out = {k: float(getattr(self.game, k)) for k in self.STAGE_KEYS if k in _GAME_FIELDS}
+        out.update(start_jitter=float(self.scenario.start_jitter),
+                   start_scale=float(self.scenario.start_scale),
+                   evader_v_max=float(self._v_max[-1]))
+        return out
 
     def game_state(self) -> dict[str, torch.Tensor]:
         """Everything that decides the games from here on: every vehicle's state, the step

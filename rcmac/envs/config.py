@@ -29,6 +29,7 @@ class ScenarioConfig:
     n_hunters: int | None = None
     start_jitter: float = 0.0
     random_margin: float = 20.0
+    start_scale: float = 1.0  # hunters start at this share of their distance to the evader
     hunter_v_max: float | None = None
     evader_v_max: float | None = None
     hunter_starts: list[Any] | None = None  # [[x, y, z], ...] (ints or floats)
@@ -51,6 +52,9 @@ class ScenarioConfig:
                              "1 hunter")
         if self.start_jitter < 0:
             raise ValueError(f"scenario.start_jitter={self.start_jitter}: must be >= 0 (m)")
+        if not 0 < self.start_scale <= 1:
+            raise ValueError(f"scenario.start_scale={self.start_scale}: must be in (0, 1] "
+                             "(the share of each hunter's start distance to the evader kept)")
         if self.random_margin < 0:
             raise ValueError(f"scenario.random_margin={self.random_margin}: must be >= 0 (m)")
         for name in ("hunter_v_max", "evader_v_max"):

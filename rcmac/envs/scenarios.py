@@ -37,6 +37,9 @@ class Scenario:
         hunter_v_max: hunters' top speed (m/s).
         evader_v_max: the evader's top speed (m/s).
         start_jitter: half-width (m) of a uniform jitter added to every start position.
+        start_scale: the hunters' start offsets from the evader's start are scaled by this
+            (1: the scenario's starts; 0.3: every hunter starts at 30% of its distance; a
+            start-distance curriculum, docs/training.md#curriculum, moves it to 1).
         random_margin: with random starts, hunters are placed at least this far (m)
             from every wall and from the evader's start.
     """
@@ -51,6 +54,7 @@ class Scenario:
     evader_v_max: float = 2.5
     start_jitter: float = 0.0
     random_margin: float = 20.0
+    start_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if self.n_hunters < 1:
@@ -69,6 +73,9 @@ class Scenario:
             )
         if self.start_jitter < 0:
             raise ValueError(f"scenario {self.name!r}: start_jitter must be >= 0")
+        if not 0 < self.start_scale <= 1:
+            raise ValueError(f"scenario {self.name!r}: start_scale={self.start_scale} must be "
+                             "in (0, 1] (the share of each hunter's start distance kept)")
         if self.hunter_starts is not None and any(len(p) != 3 for p in self.hunter_starts):
             raise ValueError(f"scenario {self.name!r}: every hunter start needs (x, y, z)")
         if len(self.evader_start) != 3:

@@ -57,6 +57,23 @@ class JumpStartConfig:
             raise ValueError(f"until={self.until}: a share of the budget in (0, 1]")
 
 
+@dataclass
+class CurriculumConfig:
+    """One game parameter moved during training (docs/training.md#curriculum): it starts at
+    ``start`` and moves linearly to the configured game's own value, which it reaches at
+    ``until`` (a share of the budget) and keeps. Tests and the panel always play the
+    configured game."""
+
+    start: float = 0.0
+    until: float = 0.5
+
+    def __post_init__(self):
+        if not math.isfinite(self.start):
+            raise ValueError(f"start={self.start}: must be a finite number")
+        if not 0 < self.until <= 1:
+            raise ValueError(f"until={self.until}: a share of the budget in (0, 1]")
+
+
 def _from_mapping(cls, value, where: str):
     """A ``cls`` dataclass from a mapping (what ``+train.play.evader={...}`` gives), with
     unknown keys and bad values named after ``where``."""
@@ -76,6 +93,10 @@ def _from_mapping(cls, value, where: str):
 
 def jump_start_config(value, where: str) -> JumpStartConfig:
     return _from_mapping(JumpStartConfig, value, where)
+
+
+def curriculum_config(value, where: str) -> CurriculumConfig:
+    return _from_mapping(CurriculumConfig, value, where)
 
 
 def play_config(value, where: str) -> PlayConfig:
@@ -115,6 +136,9 @@ class TrainConfig:
     freeze: dict[str, float] = field(default_factory=dict)  # stop a group at this budget share
     # per group: {policy, steps, until} (JumpStartConfig): a scripted guide's first steps
     jump_start: dict[str, Any] = field(default_factory=dict)
+    # per game parameter: {start, until} (CurriculumConfig), e.g.
+    # {capture_contact_radius: {start: 5, until: 0.5}}; keys: AUVHuntEnv.STAGE_KEYS
+    curriculum: dict[str, Any] = field(default_factory=dict)
     # --- fixed-opponent panel during training (metrics/panel.csv, checkpoints/best.pt)
     panel_every_min: float | None = None
     panel_episodes: int = 50  # games per scripted opponent and start
@@ -133,6 +157,13 @@ class TrainConfig:
             self.play[g] = play_config(p, f"train.play.{g}")
         for g, j in self.jump_start.items():
             self.jump_start[g] = jump_start_config(j, f"train.jump_start.{g}")
+        from rcmac.envs.auv_hunt import AUVHuntEnv
+
+        for k, v in self.curriculum.items():
+            if k not in AUVHuntEnv.STAGE_KEYS:
+                raise ValueError(f"train.curriculum.{k}: not a parameter a curriculum can move;"
+                                 f" choose from {', '.join(AUVHuntEnv.STAGE_KEYS)}")
+            self.curriculum[k] = curriculum_config(v, f"train.curriculum.{k}")
         for g, f in self.freeze.items():
             if not 0 <= f <= 1:
                 raise ValueError(f"train.freeze.{g}={f}: a share of the budget in [0, 1]")

@@ -35,7 +35,8 @@ from rcmac.envs.config import make_env, to_plain
 from rcmac.envs.groups import GROUPS
 from rcmac.evaluation.metrics import EpisodeTracker, summarize
 from rcmac.policies import JointPolicy
-from rcmac.training.config import jump_start_config, play_config
+from rcmac.training.config import curriculum_config, jump_start_config, play_config
+from rcmac.training.curriculum import curriculum_stage
 from rcmac.training.logging import MetricsLogger
 from rcmac.training.opponents import OpponentPool, jump_start
 from rcmac.training.replay import (
@@ -151,6 +152,11 @@ class Trainer:
                     raise ValueError(f"train.jump_start.{g}: no such group")
                 members[g] = self.jump_starts[g] = jump_start(g, members[g], j, self.env, gen)
         self.policy = JointPolicy(members)
+        # a curriculum moves game parameters from their start values to the configured
+        # game's own (train.curriculum); checked here, at the first stage, not mid-run
+        self._curriculum = {k: curriculum_config(v, f"train.curriculum.{k}")
+                            for k, v in to_plain(c.train.curriculum).items()}
+        self._stage_final = self.env.stage()
         self.buffers = {
             g: make_buffer(c.train.buffer_size, c.train.batch_size, self.device)
             for g in self.learning
@@ -174,6 +180,7 @@ class Trainer:
         if resume is not None:
             self._load(resume)
             log_resume = {"rows": resume["log_rows"], "run_id": resume.get("wandb_run_id")}
+        self._apply_curriculum()  # (a resumed run: the stage its budget has reached)
         self.logger = MetricsLogger(self.run_dir, c.logger, to_plain(c), resume=log_resume)
         OmegaConf.save(c, self.run_dir / "config.yaml", resolve=True)
 
@@ -469,6 +476,7 @@ class Trainer:
             self._schedule_jump_starts()  # for the games that start in the next batch
         self.counters["frames"] += batch.numel()
         self.counters["batches"] += 1
+        self._apply_curriculum()  # the rules of the next batch
         episodes = self.tracker.update(batch)
         self.counters["episodes"] += len(episodes)
         self._new_episodes = episodes
@@ -483,6 +491,12 @@ class Trainer:
             mark = time.perf_counter()
             self._updates(c.train.updates_per_batch)
             self.timings["update_s"] += time.perf_counter() - mark
+
+    def _apply_curriculum(self) -> None:
+        """Set every curriculum parameter for the budget used so far (docs/training.md#curriculum)."""
+        if self._curriculum:
+            self.env.set_stage(**curriculum_stage(self._curriculum, self._stage_final,
+                                                  self.budget_used()))
 
     def _jump_state(self) -> dict:
         return {"generator": self._jump_generator.get_state(),
@@ -582,6 +596,9 @@ class Trainer:
             row[f"{g}/episode_reward"] = s.get(f"{g}_mean_reward", math.nan)
             row[f"{g}/reward_per_step"] = s.get(f"{g}_reward_per_step", math.nan)
         row.update({k: torch.stack(list(v)).float().mean().item() for k, v in losses.items()})
+        if self._curriculum:
+            stage = self.env.stage()
+            row.update({f"stage/{k}": stage[k] for k in self._curriculum})
         self.logger.log(row, step=self.counters["frames"])
         return row
 
