@@ -129,3 +129,23 @@ def test_body_frame_is_blind_to_turning_the_world():
     w0, _ = play(0.0, False)
     w1, _ = play(0.7, False)
     assert not torch.allclose(w0, w1, atol=1e-3)
+
+
+def test_near_field_vector_gives_metres_near_and_the_direction_far():
+    env = AUVHuntEnv("A", num_envs=1, game={"near_field_radius": 10.0, "near_field_vector": True})
+    near = start_from(env, [eta_row(200, 100, 80)], eta_row(203, 100, 76))
+    h = near["hunters", "observation"][0, 0]
+    assert h.shape == (8 + 8 + 1,)
+    assert h[12].item() == pytest.approx(5 / 10)  # min(d, R) / R
+    assert h[13:16].tolist() == pytest.approx([0.3, 0.0, -0.4], abs=1e-6)  # d_vec / R
+    far = start_from(env, [eta_row(200, 100, 80)], eta_row(230, 100, 40))
+    assert far["hunters", "observation"][0, 0, 13:16].tolist() == pytest.approx(
+        [0.6, 0.0, -0.8], abs=1e-6)  # the unit direction
+    # in the body frame the same vector in the hunter's axes (heading +Y: forward 0, left -3)
+    body = AUVHuntEnv("A", num_envs=1, game={"near_field_radius": 10.0,
+                                             "near_field_vector": True, "body_frame": True})
+    td = start_from(body, [eta_row(200, 100, 80, psi=math.pi / 2)], eta_row(203, 100, 76))
+    assert td["hunters", "observation"][0, 0, 13:16].tolist() == pytest.approx(
+        [0.0, -0.3, -0.4], abs=1e-6)
+    with pytest.raises(ValueError, match="near_field_vector"):
+        AUVHuntEnv("A", num_envs=1, game={"near_field_vector": True})

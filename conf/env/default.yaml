@@ -19,6 +19,7 @@ game:
   collision_radius: 1.0             # hunter-hunter collision (m)
   observe_velocity: false           # observations also hold the others' relative velocity
   near_field_radius: null           # ... and min(d, R) / R to each other agent (m)
+  near_field_vector: false          # ... and the vector to it, d_vec / max(d, R)
   body_frame: false                 # bearings and velocities from the agent's own heading
 reward:
   encircle_radius: 10.0

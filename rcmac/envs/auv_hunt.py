@@ -158,7 +158,7 @@ class AUVHuntEnv(EnvBase):
             nh, box=self._box, target=tuple(game.target), v_max=self._v_max,
             w_max=game.w_max, r_max=game.dpsi_max / game.dt, max_steps=game.max_steps,
             observe_velocity=game.observe_velocity, near_field_radius=game.near_field_radius,
-            body_frame=game.body_frame,
+            body_frame=game.body_frame, near_field_vector=game.near_field_vector,
         )
         self._generator = torch.Generator(device=dev)
         self._generator.seed()

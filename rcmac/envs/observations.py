@@ -11,6 +11,9 @@ Layout of one agent's observation (fixed; documented in ``docs/game.md``):
   vehicle's v_max): what leading a moving target needs;
 * with ``near_field_radius`` R, for every other agent j, 1 more: ``min(d_ij, R) / R``, so
   that distances of a few metres (contact is 1 m) are not lost in ``d / 500 m``;
+* with ``near_field_vector`` as well, 3 more: the vector i -> j as ``d_vec / max(|d|, R)``
+  (metres / R within R, the unit direction beyond): where a near miss passes, above,
+  below or beside, at the resolution contact needs;
 * the evader only: the same 4 features towards the target T;
 * with ``body_frame``, every bearing ``phi`` above is measured from the observer's heading
   (``phi - psi_i``) and the relative velocities are in its own horizontal axes (forward,
@@ -31,9 +34,11 @@ OWN_DIM = 8
 REL_DIM = 4
 
 
-def per_other_dim(observe_velocity: bool = False, near_field: bool = False) -> int:
-    """Features per other agent: 4, plus 3 with the relative velocity, plus 1 near field."""
-    return REL_DIM + 3 * bool(observe_velocity) + bool(near_field)
+def per_other_dim(observe_velocity: bool = False, near_field: bool = False,
+                  near_field_vector: bool = False) -> int:
+    """Features per other agent: 4, plus 3 with the relative velocity, plus 1 near field,
+    plus 3 with the near-field vector."""
+    return REL_DIM + 3 * bool(observe_velocity) + bool(near_field) + 3 * bool(near_field_vector)
 
 
 def hunter_obs_dim(n_hunters: int, per_other: int = REL_DIM) -> int:
@@ -76,12 +81,15 @@ class Observer:
         observe_velocity: bool = False,
         near_field_radius: float | None = None,
         body_frame: bool = False,
+        near_field_vector: bool = False,
     ):
         self.n_hunters = n_hunters
         self.body_frame = bool(body_frame)
+        self.near_field_vector = bool(near_field_vector) and near_field_radius is not None
         self.observe_velocity = bool(observe_velocity)
         self.near_field_radius = None if near_field_radius is None else float(near_field_radius)
-        self.per_other = per_other_dim(self.observe_velocity, self.near_field_radius is not None)
+        self.per_other = per_other_dim(self.observe_velocity, self.near_field_radius is not None,
+                                       self.near_field_vector)
         self.inv_v_scale = 1.0 / float(v_max.max())
         n = n_hunters + 1
         device = v_max.device
@@ -157,6 +165,9 @@ class Observer:
         if self.near_field_radius is not None:
             dist = torch.linalg.vector_norm(d, dim=0, keepdim=True)
             extra.append(dist.clamp(max=self.near_field_radius) / self.near_field_radius)
+            if self.near_field_vector:
+                vec = torch.stack((dx, dy, d[2])) if self.body_frame else d
+                extra.append(vec / dist.clamp(min=self.near_field_radius))
         if extra:
             rel = torch.cat((rel, *extra), dim=0)
         per = rel.shape[0]

@@ -61,6 +61,8 @@ class GameParams:
         collision_radius: two hunters closer than this (closest approach) collide (m).
         observe_velocity: every agent also sees the others' velocities relative to its own.
         near_field_radius: every agent also sees ``min(d, R) / R`` to each other (m), or None.
+        near_field_vector: with ``near_field_radius`` R, also the vector to each other agent
+            as ``d_vec / max(|d|, R)``: metres within R, the direction beyond it.
         body_frame: bearings (and relative velocities) are measured from the observer's own
             heading instead of the world's +X axis: "turn towards it" becomes a function of
             one feature (sin of the relative bearing) instead of a product of two.
@@ -82,6 +84,7 @@ class GameParams:
     collision_radius: float = 1.0
     observe_velocity: bool = False
     near_field_radius: float | None = None
+    near_field_vector: bool = False
     body_frame: bool = False
 
     def __post_init__(self) -> None:
@@ -98,6 +101,9 @@ class GameParams:
                 problems.append(f"{name}={getattr(self, name)}: must be > 0")
         if self.near_field_radius is not None and not self.near_field_radius > 0:
             problems.append(f"near_field_radius={self.near_field_radius}: > 0 (m), or null")
+        if self.near_field_vector and self.near_field_radius is None:
+            problems.append("near_field_vector=true needs near_field_radius (m): the vector "
+                            "is scaled by it")
         if self.collision_radius < 0:
             problems.append(f"collision_radius={self.collision_radius}: must be >= 0")
         if int(self.max_steps) < 1:
