@@ -238,3 +238,14 @@ def half(ctx):
 def test_unknown_reward_term_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown hunter reward term 'encirlce'"):
         AUVHuntEnv("A", reward={"hunter_terms": {"encirlce": 1.0}})
+
+
+def test_zero_effort_miss_is_where_a_held_course_passes():
+    from rcmac.envs.rules import zero_effort_miss
+
+    r = torch.tensor([10.0, 3.0, 0.0]).view(3, 1, 1)  # the evader 10 m ahead, 3 m aside
+    v = torch.tensor([-2.0, 0.0, 0.0]).view(3, 1, 1)  # coming straight at the hunter's line
+    assert zero_effort_miss(r, v, 60.0).item() == pytest.approx(3.0)
+    assert zero_effort_miss(r, -v, 60.0).item() == pytest.approx(r.norm().item())  # parting
+    assert zero_effort_miss(r, v, 2.0).item() == pytest.approx(math.hypot(6.0, 3.0))  # horizon
+    assert zero_effort_miss(r, 0 * v, 60.0).item() == pytest.approx(r.norm().item())  # still

@@ -20,8 +20,12 @@ def test_potential_difference_is_zero_at_terminal_states():
     torch.testing.assert_close(out, torch.tensor([0.9 * -2.0 + 3.0, 3.0]))
 
 
-@pytest.mark.parametrize("scenario,weights", [("A", {}), ("B", {"closing_centroid": 1.0,
-                                                                  "closing_farthest": 0.5})])
+@pytest.mark.parametrize("scenario,weights", [
+    ("A", {}), ("B", {"closing_centroid": 1.0, "closing_farthest": 0.5}),
+    # the zero-effort miss at the start (nobody moving yet) is the distance itself
+    ("B", {"hunter_terms": {"intercepting": 1.0}, "intercept_gain": 2.0,
+           "intercept_horizon": 30.0}),
+])
 def test_shaping_telescopes_to_minus_the_start_potential(scenario, weights):
     # whatever the players do, the discounted sum of F over a game is -Phi(s_0)
     gamma = 0.97

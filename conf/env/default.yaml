@@ -44,6 +44,8 @@ reward:
   closing_own: 1.0                  # D = own d_i + centroid |c - e| + farthest max_j d_j
   closing_centroid: 0.0
   closing_farthest: 0.0
+  intercept_gain: 1.0               # hunters' intercepting term: Phi = -gain * ZEM / closing_scale
+  intercept_horizon: 60.0           # s: how far ahead the zero-effort miss (ZEM) looks
   escaping_gain: 1.0                # evader: Phi = -gain * |e - T| / closing_scale
   separation_radius: 3.0            # separation term: another hunter this close (m)
   separation_penalty: -1.0

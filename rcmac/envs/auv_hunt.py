@@ -29,6 +29,7 @@ from rcmac.envs.physics import (
     distance,
     heading_towards,
     kinematics_step,
+    world_velocity,
     wrap_angle,
 )
 from rcmac.envs.rewards import RewardFunction
@@ -377,7 +378,9 @@ class AUVHuntEnv(EnvBase):
         )
         steps = steps + 1
         p0, p1 = eta_prev[:3], eta[:3]
-        geo = step_geometry(p0[:, :nh], p1[:, :nh], p0[:, nh:], p1[:, nh:], self._target)
+        v0, v1 = world_velocity(eta_prev), world_velocity(eta)
+        geo = step_geometry(p0[:, :nh], p1[:, :nh], p0[:, nh:], p1[:, nh:], self._target,
+                            v0[:, :nh], v1[:, :nh], v0[:, nh:], v1[:, nh:])
         centroid_ok, ring_ok, contact_ok = capture_flags(
             geo, centroid_radius=game.capture_centroid_radius,
             ring_radius=game.capture_ring_radius, contact_radius=game.capture_contact_radius,

@@ -156,6 +156,8 @@ class RewardParams:
     closing_own: float = 1.0  # D = own * d_i + centroid * |c - e| + farthest * max_j d_j
     closing_centroid: float = 0.0
     closing_farthest: float = 0.0
+    intercept_gain: float = 1.0  # intercepting: Phi = -gain * zero-effort miss / closing_scale
+    intercept_horizon: float = 60.0  # s: how far ahead the zero-effort miss looks
     escaping_gain: float = 1.0  # the evader's Phi = -gain * |e - T| / closing_scale
     separation_radius: float = 3.0  # separation: penalty while another hunter is this close (m)
     separation_penalty: float = -1.0
@@ -180,6 +182,8 @@ class RewardParams:
             raise ValueError(f"reward: detect_radius={self.detect_radius} must be > 0")
         if not 0 < self.shaping_gamma <= 1:
             raise ValueError(f"reward: shaping_gamma={self.shaping_gamma} must be in (0, 1]")
+        if not self.intercept_horizon >= 0:
+            raise ValueError(f"reward: intercept_horizon={self.intercept_horizon} must be >= 0 (s)")
         if not self.closing_scale > 0:
             raise ValueError(f"reward: closing_scale={self.closing_scale} must be > 0")
         if not self.separation_radius >= 0:

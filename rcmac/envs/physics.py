@@ -89,6 +89,11 @@ def closest_approach(
     return torch.sqrt((closest * closest).sum(0))
 
 
+def world_velocity(eta: torch.Tensor) -> torch.Tensor:
+    """``[7, *shape] -> [3, *shape]``: each vehicle's velocity ``(u cos psi, u sin psi, w)``."""
+    return torch.stack((eta[U] * torch.cos(eta[PSI]), eta[U] * torch.sin(eta[PSI]), eta[W]))
+
+
 def distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Euclidean distance of ``[3, *shape]`` points (broadcastable)."""
     d = a - b

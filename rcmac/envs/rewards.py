@@ -26,7 +26,7 @@ import torch
 
 from rcmac.envs.params import RewardParams
 from rcmac.envs.physics import distance
-from rcmac.envs.rules import Outcome, StepGeometry
+from rcmac.envs.rules import Outcome, StepGeometry, zero_effort_miss
 
 
 @dataclass
@@ -165,6 +165,25 @@ def r_closing(ctx: RewardContext) -> torch.Tensor:
     k = p.closing_gain / p.closing_scale
     phi_prev = -k * team_distance(g.dist_prev, g.centroid_dist_prev, p)
     phi = -k * team_distance(g.dist, g.centroid_dist, p)
+    return potential_difference(phi_prev, phi, ctx.outcome, p.shaping_gamma,
+                                p.shaping_terminal_zero)
+
+
+@hunter_term("intercepting")
+def r_intercepting(ctx: RewardContext) -> torch.Tensor:
+    """Potential-based aiming: ``Phi_h = -intercept_gain * ZEM / closing_scale``, with ZEM
+    the zero-effort miss (:func:`rcmac.envs.rules.zero_effort_miss`): how close the evader
+    would pass if both held course. It pays for steering onto a collision course at any
+    range, where ``closing`` pays only once the distance falls, and it is what separates a
+    1 m contact from a 3 m near miss long before the pass."""
+    p, g = ctx.params, ctx.geo
+    if g.rel_vel is None:
+        raise ValueError("the intercepting term needs the step's velocities (AUVHuntEnv "
+                         "passes them to step_geometry)")
+    k = p.intercept_gain / p.closing_scale
+    h = p.intercept_horizon
+    phi_prev = -k * zero_effort_miss(g.evader_pos_prev - g.hunter_pos_prev, g.rel_vel_prev, h)
+    phi = -k * zero_effort_miss(g.evader_pos - g.hunter_pos, g.rel_vel, h)
     return potential_difference(phi_prev, phi, ctx.outcome, p.shaping_gamma,
                                 p.shaping_terminal_zero)
 

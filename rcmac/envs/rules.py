@@ -45,6 +45,9 @@ class StepGeometry:
     contact_dist: torch.Tensor  # [n, B]  closest approach of hunter i to the evader
     target_dist_prev: torch.Tensor  # [B]  evader - T
     target_dist: torch.Tensor  # [B]
+    # the evader's velocity relative to each hunter, start and end of step (when given)
+    rel_vel_prev: torch.Tensor | None = None  # [3, n, B]
+    rel_vel: torch.Tensor | None = None  # [3, n, B]
 
 
 def step_geometry(
@@ -53,6 +56,10 @@ def step_geometry(
     evader_pos_prev: torch.Tensor,
     evader_pos: torch.Tensor,
     target: torch.Tensor,
+    hunter_vel_prev: torch.Tensor | None = None,
+    hunter_vel: torch.Tensor | None = None,
+    evader_vel_prev: torch.Tensor | None = None,
+    evader_vel: torch.Tensor | None = None,
 ) -> StepGeometry:
     """Distances of a step from start and end positions.
 
@@ -60,7 +67,12 @@ def step_geometry(
         hunter_pos_prev, hunter_pos: ``[3, n, B]``.
         evader_pos_prev, evader_pos: ``[3, 1, B]``.
         target: ``[3, 1]`` (or broadcastable).
+        hunter_vel_prev, ..., evader_vel: optional world-frame velocities (same shapes as
+            the positions), for the terms that predict where a pass will miss.
     """
+    rel_vel_prev = rel_vel = None
+    if hunter_vel is not None:
+        rel_vel_prev, rel_vel = evader_vel_prev - hunter_vel_prev, evader_vel - hunter_vel
     c0 = hunter_pos_prev.mean(1, keepdim=True)
     c1 = hunter_pos.mean(1, keepdim=True)
     return StepGeometry(
@@ -77,7 +89,24 @@ def step_geometry(
         contact_dist=closest_approach(hunter_pos_prev, hunter_pos, evader_pos_prev, evader_pos),
         target_dist_prev=distance(evader_pos_prev, target)[0],
         target_dist=distance(evader_pos, target)[0],
+        rel_vel_prev=rel_vel_prev,
+        rel_vel=rel_vel,
     )
+
+
+def zero_effort_miss(rel_pos: torch.Tensor, rel_vel: torch.Tensor,
+                     horizon: float) -> torch.Tensor:
+    """The zero-effort miss of guidance laws: how close the evader will pass each hunter if
+    neither turns nor changes speed from here, looking ``horizon`` s ahead at most.
+
+    ``t* = clamp(-(r . v) / |v|^2, 0, horizon)``, ``ZEM = |r + v t*|``; ``[n, B]`` from
+    ``[3, n, B]`` (``r`` the evader's position relative to the hunter). Never more than the
+    distance now (``t* = 0`` when they are parting or not moving).
+    """
+    vv = (rel_vel * rel_vel).sum(0)
+    t = (-(rel_pos * rel_vel).sum(0) / vv.clamp_min(1e-9)).clamp(0.0, horizon)
+    t = torch.where(vv > 1e-9, t, 0.0)
+    return torch.linalg.vector_norm(rel_pos + rel_vel * t, dim=0)
 
 
 def capture_flags(
