@@ -25,6 +25,8 @@ def test_potential_difference_is_zero_at_terminal_states():
     # the zero-effort miss at the start (nobody moving yet) is the distance itself
     ("B", {"hunter_terms": {"intercepting": 1.0}, "intercept_gain": 2.0,
            "intercept_horizon": 30.0}),
+    ("A", {"hunter_terms": {"intercepting": 1.0}, "intercept_gain": 2.0,
+           "intercept_log_scale": 1.0}),
 ])
 def test_shaping_telescopes_to_minus_the_start_potential(scenario, weights):
     # whatever the players do, the discounted sum of F over a game is -Phi(s_0)
@@ -39,6 +41,8 @@ def test_shaping_telescopes_to_minus_the_start_potential(scenario, weights):
     c = torch.linalg.vector_norm(h.mean(-2) - e[:, 0], dim=-1)
     D0 = d + p.closing_centroid * c.unsqueeze(-1) + p.closing_farthest * d.amax(-1, True)
     phi_h0 = -p.closing_gain / p.closing_scale * D0
+    if p.intercept_log_scale is not None:  # (ZEM = d at the start: nobody is moving yet)
+        phi_h0 = -p.intercept_gain * torch.log1p(d / p.intercept_log_scale)
     phi_e0 = -p.escaping_gain / p.closing_scale * torch.linalg.vector_norm(
         e[:, 0] - env.target, dim=-1)
     policy = make_scripted_policy(env, "pursuit", "potential")

@@ -46,6 +46,7 @@ reward:
   closing_farthest: 0.0
   intercept_gain: 1.0               # hunters' intercepting term: Phi = -gain * ZEM / closing_scale
   intercept_horizon: 60.0           # s: how far ahead the zero-effort miss (ZEM) looks
+  intercept_log_scale: null         # rho (m): Phi = -gain * log(1 + ZEM / rho) instead
   escaping_gain: 1.0                # evader: Phi = -gain * |e - T| / closing_scale
   separation_radius: 3.0            # separation term: another hunter this close (m)
   separation_penalty: -1.0

@@ -158,6 +158,7 @@ class RewardParams:
     closing_farthest: float = 0.0
     intercept_gain: float = 1.0  # intercepting: Phi = -gain * zero-effort miss / closing_scale
     intercept_horizon: float = 60.0  # s: how far ahead the zero-effort miss looks
+    intercept_log_scale: float | None = None  # rho (m): Phi = -gain log(1 + ZEM / rho) instead
     escaping_gain: float = 1.0  # the evader's Phi = -gain * |e - T| / closing_scale
     separation_radius: float = 3.0  # separation: penalty while another hunter is this close (m)
     separation_penalty: float = -1.0
@@ -184,6 +185,9 @@ class RewardParams:
             raise ValueError(f"reward: shaping_gamma={self.shaping_gamma} must be in (0, 1]")
         if not self.intercept_horizon >= 0:
             raise ValueError(f"reward: intercept_horizon={self.intercept_horizon} must be >= 0 (s)")
+        if self.intercept_log_scale is not None and not self.intercept_log_scale > 0:
+            raise ValueError(f"reward: intercept_log_scale={self.intercept_log_scale} must be "
+                             "> 0 (m), or null")
         if not self.closing_scale > 0:
             raise ValueError(f"reward: closing_scale={self.closing_scale} must be > 0")
         if not self.separation_radius >= 0:

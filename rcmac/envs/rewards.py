@@ -171,7 +171,8 @@ def r_closing(ctx: RewardContext) -> torch.Tensor:
 
 @hunter_term("intercepting")
 def r_intercepting(ctx: RewardContext) -> torch.Tensor:
-    """Potential-based aiming: ``Phi_h = -intercept_gain * ZEM / closing_scale``, with ZEM
+    """Potential-based aiming: ``Phi_h = -intercept_gain * ZEM / closing_scale`` (or, with
+    ``intercept_log_scale`` rho, ``-intercept_gain * log(1 + ZEM / rho)``), with ZEM
     the zero-effort miss (:func:`rcmac.envs.rules.zero_effort_miss`): how close the evader
     would pass if both held course. It pays for steering onto a collision course at any
     range, where ``closing`` pays only once the distance falls, and it is what separates a
@@ -180,10 +181,15 @@ def r_intercepting(ctx: RewardContext) -> torch.Tensor:
     if g.rel_vel is None:
         raise ValueError("the intercepting term needs the step's velocities (AUVHuntEnv "
                          "passes them to step_geometry)")
-    k = p.intercept_gain / p.closing_scale
-    h = p.intercept_horizon
-    phi_prev = -k * zero_effort_miss(g.evader_pos_prev - g.hunter_pos_prev, g.rel_vel_prev, h)
-    phi = -k * zero_effort_miss(g.evader_pos - g.hunter_pos, g.rel_vel, h)
+    h, rho = p.intercept_horizon, p.intercept_log_scale
+    miss_prev = zero_effort_miss(g.evader_pos_prev - g.hunter_pos_prev, g.rel_vel_prev, h)
+    miss = zero_effort_miss(g.evader_pos - g.hunter_pos, g.rel_vel, h)
+    if rho is None:
+        k = p.intercept_gain / p.closing_scale
+        phi_prev, phi = -k * miss_prev, -k * miss
+    else:  # -gain log(1 + ZEM / rho): as much for 2 m -> 0.5 m as for 100 m -> 25 m
+        phi_prev = -p.intercept_gain * torch.log1p(miss_prev / rho)
+        phi = -p.intercept_gain * torch.log1p(miss / rho)
     return potential_difference(phi_prev, phi, ctx.outcome, p.shaping_gamma,
                                 p.shaping_terminal_zero)
 
