@@ -131,5 +131,5 @@ def test_the_recipe_pays_its_own_terms_and_none_of_the_papers(scenario):
     env = make_env(scenario, overrides=["+preset=hunt"])
     hunters = {name for name, _, _ in env.reward_fn.hunter_terms}
     evader = {name for name, _, _ in env.reward_fn.evader_terms}
-    assert hunters == {"closing", "separation", "finish"}
+    assert hunters == {"closing", "intercepting", "separation", "finish"}
     assert evader == {"escaping", "outcome"}

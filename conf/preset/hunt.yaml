@@ -1,21 +1,25 @@
 # @package _global_
 # The training recipe (docs/training.md#the-recipe): an outcome reward with potential-based
-# shaping, gamma 0.99, no gradient clipping, a Huber critic loss, the others' velocities in the observations,
+# shaping (distance and zero-effort miss), gamma 0.99, no gradient clipping, a Huber critic
+# loss, body-frame observations with the others' velocities and a 5 m near field,
 # jittered training starts, opponents drawn per game from the current learner, past
 # snapshots and scripted players, and the fixed-opponent panel during and after training.
 # Compose with a scenario and algorithm: rcmac-train +preset=hunt scenario=a algo=masac
 env:
   game:
     observe_velocity: true
-    near_field_radius: 50.0
+    body_frame: true         # bearings and velocities from the agent's own heading
+    near_field_radius: 5.0   # the last metres, where contact (1 m) is decided, at 0.2 per m
+    near_field_vector: true  # ... and where a near miss passes (above, beside), at 0.2 per m
   reward:
     shaping_gamma: 0.99
     closing_gain: 5.0      # 0.5 per metre: the closing term that taught MASAC to capture
+    intercept_gain: 5.0    # 0.5 per metre of zero-effort miss
     escaping_gain: 5.0
     # Hydra merges these maps into env/default's, so the paper's terms are switched off by
     # name (weight 0 drops a term); a map here cannot remove them
-    hunter_terms: {encircle: 0.0, holding: 0.0, hunting: 0.0, closing: 1.0, separation: 1.0,
-                   finish: 1.0}
+    hunter_terms: {encircle: 0.0, holding: 0.0, hunting: 0.0, closing: 1.0, intercepting: 1.0,
+                   separation: 1.0, finish: 1.0}
     evader_terms: {evading: 0.0, opposed: 0.0, escaping: 1.0, outcome: 1.0}
 scenario:
   start_jitter: 30.0
