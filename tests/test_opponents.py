@@ -90,6 +90,8 @@ def test_play_and_schedule_configs_are_checked():
         TrainConfig(play={"evader": {"current": float("nan")}})
     with pytest.raises(ValueError, match="freeze"):
         TrainConfig(freeze={"evader": 1.5})
+    with pytest.raises(ValueError, match="never learn"):
+        TrainConfig(freeze={"evader": 0.3}, learn_from={"evader": 0.5})
 
 
 def test_freeze_stops_a_group_and_the_panel_keeps_best_and_leaves_the_rng(tmp_path):
@@ -170,3 +172,15 @@ def test_jump_start_horizon_falls_to_zero_at_until(tmp_path):
     assert js.horizon_max == 0
     with pytest.raises(ValueError, match="until"):
         TrainConfig(jump_start={"hunters": {"until": 0.0}})
+
+
+def test_learn_from_starts_a_group_late(tmp_path):
+    """``train.learn_from.evader=0.4``: the hunters learn alone first, then both."""
+    from rcmac.training.trainer import Trainer
+
+    trainer = Trainer(compose_cfg(tmp_path, "train.max_frames=1000",
+                                  "+train.learn_from.evader=0.4"))
+    assert trainer.learning_now() == ["hunters"]
+    trainer.counters["frames"] = 400
+    assert trainer.learning_now() == ["hunters", "evader"]
+    trainer.release_run_dir()

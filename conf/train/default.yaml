@@ -22,6 +22,7 @@ snapshot_every_batches: null
 pool_size: 10               # the newest snapshots a pool draws from
 group_updates: {}           # per group updates per batch (default updates_per_batch)
 freeze: {}                  # per group: stop learning once this share of the budget is used
+learn_from: {}              # per group: start learning once this share of the budget is used
 jump_start: {}              # per group: {policy, steps, until}: a scripted guide's first steps
 curriculum: {}              # per game parameter: {start, until} (docs/training.md#curriculum)
 # the fixed-opponent panel during training (docs/training.md#the-panel)

@@ -134,6 +134,7 @@ class TrainConfig:
     pool_size: int = 10  # the newest snapshots a group's pool draws from
     group_updates: dict[str, int] = field(default_factory=dict)  # per group updates per batch
     freeze: dict[str, float] = field(default_factory=dict)  # stop a group at this budget share
+    learn_from: dict[str, float] = field(default_factory=dict)  # start a group at this share
     # per group: {policy, steps, until} (JumpStartConfig): a scripted guide's first steps
     jump_start: dict[str, Any] = field(default_factory=dict)
     # per game parameter: {start, until} (CurriculumConfig), e.g.
@@ -167,6 +168,12 @@ class TrainConfig:
         for g, f in self.freeze.items():
             if not 0 <= f <= 1:
                 raise ValueError(f"train.freeze.{g}={f}: a share of the budget in [0, 1]")
+        for g, f in self.learn_from.items():
+            if not 0 <= f < 1:
+                raise ValueError(f"train.learn_from.{g}={f}: a share of the budget in [0, 1)")
+            if g in self.freeze and self.freeze[g] <= f:
+                raise ValueError(f"train.learn_from.{g}={f} >= train.freeze.{g}="
+                                 f"{self.freeze[g]}: the group would never learn")
         for g, n in self.group_updates.items():
             if n < 0:
                 raise ValueError(f"train.group_updates.{g}={n}: must be >= 0")

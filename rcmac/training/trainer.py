@@ -525,13 +525,15 @@ class Trainer:
         return max(used)
 
     def learning_now(self) -> list[str]:
-        """The learning groups that ``train.freeze`` has not stopped yet (a final phase in
-        which one side trains against the other, fixed)."""
-        freeze = self.cfg.train.freeze
-        if not freeze:
+        """The learning groups inside their window: started (``train.learn_from``, a first
+        phase in which the other side trains alone) and not stopped yet (``train.freeze``,
+        a final phase in which one side trains against the other, fixed)."""
+        freeze, start = self.cfg.train.freeze, self.cfg.train.learn_from
+        if not freeze and not start:
             return self.learning
         used = self.budget_used()
-        return [g for g in self.learning if g not in freeze or used < freeze[g]]
+        return [g for g in self.learning
+                if used >= start.get(g, 0.0) and (g not in freeze or used < freeze[g])]
 
     def _updates(self, rounds: int) -> None:
         """``rounds`` update rounds (``train.group_updates`` per group where set): one
