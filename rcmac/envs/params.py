@@ -130,8 +130,10 @@ class RewardParams:
     """Thresholds and weights of the reward terms (paper eq. 24-30, docs/game.md#rewards).
 
     ``hunter_terms`` / ``evader_terms`` map a registered term name (or an import
-    path ``"package.module:function"``) to its weight; drop a name to remove the
-    term, add one to add a term (see :mod:`rcmac.envs.rewards`).
+    path ``"package.module:function"``) to its weight; weight 0 removes a term, a new
+    name adds one (see :mod:`rcmac.envs.rewards`). Hydra merges a config's map into the
+    default one, so from a config file or the command line a term is removed by weight 0,
+    not by leaving its name out.
     """
 
     encircle_radius: float = 10.0
