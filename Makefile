@@ -15,10 +15,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev,all]'
 	@touch $(STAMP)
 
-# RCMAC on both sides in scenario A (about 12 min of training), then 500 test episodes and the
-# fixed-opponent panel (every scripted opponent, 500 games per cell) for final.pt and best.pt.
+# RCMAC on both sides in scenario A with the training recipe (about 12 min of training), then
+# 500 test episodes and the fixed-opponent panel (every scripted opponent, 500 games per cell)
+# for final.pt and best.pt. The paper's rewards at the same size: rcmac-train +preset=make_train
 train: install
-	$(VENV)/bin/rcmac-train +preset=make_train
+	$(VENV)/bin/rcmac-train '+preset=[make_train,hunt]' algo=rcmac_hunt
 
 demo: install
 	$(VENV)/bin/rcmac-demo
@@ -54,8 +55,8 @@ bench-capture: install
 
 # Does it hunt? (docs/training.md#the-recipe) The fixed-opponent regression case in A: hunters
 # learn alone against the scripted straight evader with the recipe, RCMAC (rcmac_hunt) and MASAC, HUNT_SEEDS
-# seeds, HUNT_FRAMES frames each, two runs at a time on one thread each; then the self-play
-# recipe. Every run's test and panel results, every seed shown: bench/results/hunt.json.
+# seeds, HUNT_FRAMES frames each, two runs at a time on one thread each; then `make train`
+# (the self-play recipe, 12 minutes per seed). Every run's test and panel results, every seed shown: bench/results/hunt.json.
 HUNT_DIR    ?= results/hunt
 HUNT_SEEDS  ?= 0,1,2
 HUNT_FRAMES ?= 400000
@@ -66,8 +67,9 @@ bench-hunt: install
 	$(HUNT) agent@algo.hunters=rcmac_hunt,masac agent@algo.evader=scripted \
 	    algo.evader.policy=straight 'train.play={}' \
 	    hydra.sweep.dir=$(HUNT_DIR)/fixed_straight
-	$(HUNT) algo=masac hydra.sweep.dir=$(HUNT_DIR)/selfplay_masac
-	$(PY) bench/hunt_bench.py $(HUNT_DIR)/fixed_straight/* $(HUNT_DIR)/selfplay_masac/*
+	$(HUNT) algo=rcmac_hunt train.max_frames=null train.max_minutes=12 \
+	    hydra.sweep.dir=$(HUNT_DIR)/selfplay
+	$(PY) bench/hunt_bench.py $(HUNT_DIR)/fixed_straight/* $(HUNT_DIR)/selfplay/*
 
 # The CUDA path (game + learning on the GPU) and its speed, on a machine with a GPU.
 bench-cuda: install

@@ -2,8 +2,9 @@
 # The training recipe (docs/training.md#the-recipe): an outcome reward with potential-based
 # shaping (distance and zero-effort miss), gamma 0.99, no gradient clipping, a Huber critic
 # loss, body-frame observations with the others' velocities and a 5 m near field,
-# jittered training starts, opponents drawn per game from the current learner, past
-# snapshots and scripted players, and the fixed-opponent panel during and after training.
+# jittered training starts, the hunters learning alone for the first half, opponents drawn
+# per game from the current learner, past snapshots and scripted players, and the
+# fixed-opponent panel during and after training.
 # Compose with a scenario and algorithm: rcmac-train +preset=hunt scenario=a algo=masac
 env:
   game:
@@ -33,9 +34,12 @@ algo:
     grad_clip: null
     loss_function: smooth_l1
 train:
+  # the hunters learn alone for the first half, against the evader's untrained policy (40%),
+  # its snapshots (10%) and scripted evaders (50%); then both teams learn
+  learn_from: {evader: 0.5}
   play:
     hunters: {current: 0.8, pool: 0.1, scripted: {intercept: 0.05, pursuit: 0.05}}
-    evader: {current: 0.5, pool: 0.2, scripted: {straight: 0.1, potential: 0.1, evasive: 0.1}}
+    evader: {current: 0.4, pool: 0.1, scripted: {straight: 0.2, potential: 0.2, evasive: 0.1}}
   snapshot_every_min: 1.0
   pool_size: 10
   panel_every_min: 2.0

@@ -1,8 +1,9 @@
 # @package _global_
-# `make train`: RCMAC on both sides in scenario A, sized for about 12 minutes of training
-# on a 2-core CPU, then 500 test episodes against the co-trained opponent and the
-# fixed-opponent panel. The evidence behind each value (and why the recipe, +preset=hunt,
-# is not the default yet): docs/training.md.
+# `make train`'s size: RCMAC on both sides in scenario A, about 12 minutes of training on a
+# 2-core CPU, then 500 test episodes against the co-trained opponent and the
+# fixed-opponent panel. Alone it keeps the paper's rewards and observations; `make train`
+# composes it with the recipe: '+preset=[make_train,hunt]' algo=rcmac_hunt. The evidence
+# behind each value: docs/training.md.
 defaults:
   - override /scenario: a
   - override /algo: rcmac
