@@ -82,9 +82,14 @@ def closest_approach(
     Inputs ``[3, *shape]`` (broadcastable); output ``[*shape]``.
     """
     d0 = a0 - b0
-    dv = (a1 - b1) - d0
+    return closest_distance(d0, (a1 - b1) - d0, 1.0)
+
+
+def closest_distance(d0: torch.Tensor, dv: torch.Tensor, t_max: float) -> torch.Tensor:
+    """``min |d0 + t dv|`` over ``t in [0, t_max]``: the closest a relative position ``d0``
+    moving at ``dv`` comes to 0. Inputs ``[3, *shape]``; output ``[*shape]``."""
     vv = (dv * dv).sum(0)
-    t = (-(d0 * dv).sum(0) / vv.clamp_min(1e-12)).clamp(0.0, 1.0)
+    t = (-(d0 * dv).sum(0) / vv.clamp_min(1e-12)).clamp(0.0, t_max)
     closest = d0 + t * dv
     return torch.sqrt((closest * closest).sum(0))
 

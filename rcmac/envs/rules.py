@@ -11,7 +11,7 @@ from enum import IntEnum
 
 import torch
 
-from rcmac.envs.physics import closest_approach, distance
+from rcmac.envs.physics import closest_approach, closest_distance, distance
 
 
 class Outcome(IntEnum):
@@ -103,10 +103,7 @@ def zero_effort_miss(rel_pos: torch.Tensor, rel_vel: torch.Tensor,
     ``[3, n, B]`` (``r`` the evader's position relative to the hunter). Never more than the
     distance now (``t* = 0`` when they are parting or not moving).
     """
-    vv = (rel_vel * rel_vel).sum(0)
-    t = (-(rel_pos * rel_vel).sum(0) / vv.clamp_min(1e-9)).clamp(0.0, horizon)
-    t = torch.where(vv > 1e-9, t, 0.0)
-    return torch.linalg.vector_norm(rel_pos + rel_vel * t, dim=0)
+    return closest_distance(rel_pos, rel_vel, horizon)
 
 
 def capture_flags(
