@@ -460,24 +460,18 @@ class AUVHuntEnv(EnvBase):
             raise ValueError("a curriculum changes the rules between batches, which a compiled "
                              "step would recompile each time; set env.compile_step=false")
         game = {k: float(v) for k, v in values.items() if k in _GAME_FIELDS}
-        scen = {k: float(v) for k, v in values.items() if k in ("start_jitter", "start_scale")}
+        scen = {k: float(v) for k, v in values.items() if k in _SCENARIO_FIELDS}
+        # (both validated again by their dataclasses)
         if game:
-            self.game = dataclasses.replace(self.game, **game)  # (validated again)
+            self.game = dataclasses.replace(self.game, **game)
         if scen:
             self.scenario = dataclasses.replace(self.scenario, **scen)
-        if "evader_v_max" in values:
-            v = float(values["evader_v_max"])
-            if not v > 0:
-                raise ValueError(f"set_stage: evader_v_max={v} must be > 0 (m/s)")
-            self._v_max[-1] = v  # (_v_max_col is a view of it)
+            self._v_max[-1] = self.scenario.evader_v_max  # (_v_max_col is a view of it)
 
     def stage(self) -> dict[str, float]:
         """The current values of :attr:`STAGE_KEYS`."""
-        out = {k: float(getattr(self.game, k)) for k in self.STAGE_KEYS if k in _GAME_FIELDS}
-        out.update(start_jitter=float(self.scenario.start_jitter),
-                   start_scale=float(self.scenario.start_scale),
-                   evader_v_max=float(self._v_max[-1]))
-        return out
+        return {k: float(getattr(self.game if k in _GAME_FIELDS else self.scenario, k))
+                for k in self.STAGE_KEYS}
 
     def game_state(self) -> dict[str, torch.Tensor]:
         """Everything that decides the games from here on: every vehicle's state, the step

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import torch
 
-from rcmac.envs.physics import PSI, R, U, W
+from rcmac.envs.physics import PSI, R, U, W, world_velocity
 
 OWN_DIM = 8
 REL_DIM = 4
@@ -154,8 +154,7 @@ class Observer:
             rel = self.relative_features(d[0], d[1], d[2])  # [4, n, n-1, B]
         extra = []
         if self.observe_velocity:
-            u = eta[U]
-            vel = torch.stack((u * cos_psi, u * sin_psi, eta[W]))  # [3, n, B]
+            vel = world_velocity(eta)  # [3, n, B]
             v_other = vel.index_select(1, self.others).view(3, n, n - 1, B)
             dv = v_other - vel.unsqueeze(2)  # [3, n, n-1, B]
             if self.body_frame:
