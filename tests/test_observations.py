@@ -149,3 +149,26 @@ def test_near_field_vector_gives_metres_near_and_the_direction_far():
         [0.0, -0.3, -0.4], abs=1e-6)
     with pytest.raises(ValueError, match="near_field_vector"):
         AUVHuntEnv("A", num_envs=1, game={"near_field_vector": True})
+
+
+def test_state_relative_holds_each_hunters_view_of_the_evader():
+    """``game.state_relative``: the global state ends with every hunter's block of the evader
+    from its own observation (here 11: bearing and distance 4, velocity 3, near field 4), so a
+    critic sees a 1 m contact and a 3 m miss apart as the actor does."""
+    game = {"observe_velocity": True, "body_frame": True, "near_field_radius": 5.0,
+            "near_field_vector": True}
+    env = AUVHuntEnv("B", num_envs=2, game={**game, "state_relative": True})
+    plain = AUVHuntEnv("B", num_envs=2, game=game)
+    hunters = [eta_row(200, 200, 50, psi=0.3, u=1.0), eta_row(220, 260, 60, psi=-1.0, u=2.0),
+               eta_row(300, 230, 70, psi=2.0, u=0.5), eta_row(252, 249, 101, psi=0.0, u=1.5)]
+    td = start_from(env, hunters, eta_row(250, 250, 100, psi=1.2, u=2.0))
+    td_plain = start_from(plain, hunters, eta_row(250, 250, 100, psi=1.2, u=2.0))
+    per, nh = 11, 4
+    state, base = td["state"][0], td_plain["state"][0]
+    assert env.observation_spec["state"].shape[-1] == state.shape[-1] == base.shape[-1] + per * nh
+    assert torch.equal(state[:base.shape[-1]], base)  # the paper's state first, unchanged
+    obs = td["hunters", "observation"][0]  # own 8, then the others (the evader last), time
+    evader_block = obs[:, 8 + per * (nh - 1):8 + per * nh]
+    assert torch.equal(state[base.shape[-1]:].view(nh, per), evader_block)
+    # the hunter 2.4 m away: its near-field distance reads 2.4 / 5, not 2.4 / 500
+    assert evader_block[3, 7].item() == pytest.approx(math.sqrt(4 + 1 + 1) / 5, abs=1e-5)

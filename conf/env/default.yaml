@@ -21,6 +21,7 @@ game:
   near_field_radius: null           # ... and min(d, R) / R to each other agent (m)
   near_field_vector: false          # ... and the vector to it, d_vec / max(d, R)
   body_frame: false                 # bearings and velocities from the agent's own heading
+  state_relative: false             # the global state also holds each hunter's view of the evader
 reward:
   encircle_radius: 10.0
   encircle_reward: 1.0

@@ -24,6 +24,7 @@ group_updates: {}           # per group updates per batch (default updates_per_b
 freeze: {}                  # per group: stop learning once this share of the budget is used
 learn_from: {}              # per group: start learning once this share of the budget is used
 jump_start: {}              # per group: {policy, steps, until}: a scripted guide's first steps
+imitate: {}                 # per group: {policy, weight, until}: the actor imitates a scripted guide
 curriculum: {}              # per game parameter: {start, until} (docs/training.md#curriculum)
 # the fixed-opponent panel during training (docs/training.md#the-panel)
 panel_every_min: null

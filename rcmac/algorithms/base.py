@@ -92,6 +92,25 @@ class Algorithm(nn.Module):
         ``newest`` is given only to algorithms that set ``needs_newest``."""
         raise NotImplementedError
 
+    #: the weight of the imitation term now (``train.imitate``, docs/training.md#imitation);
+    #: the trainer sets it before each batch's updates
+    imitation_weight: float = 0.0
+
+    def deterministic_action(self, batch: TensorDictBase) -> torch.Tensor:
+        """The group's deterministic action at the batch's states, ``[B, n_agents, action_dim]``,
+        with the gradient reaching the actor only (the imitation term's input)."""
+        raise NotImplementedError(f"{self.name}: has no actor to imitate with")
+
+    def imitation_terms(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        """``loss_imitation = w * mean sum_d (a_d - a_guide_d)^2`` and the unweighted
+        ``imitation_mse``, where the batch holds the guide's labels ``(group, "guide_action")``
+        (``train.imitate``); nothing where it does not."""
+        label = batch.get((self.spec.group, "guide_action"), None)
+        if label is None:
+            return {}
+        mse = (self.deterministic_action(batch) - label).pow(2).sum(-1).mean()
+        return {"loss_imitation": self.imitation_weight * mse, "imitation_mse": mse.detach()}
+
     def after_collection(self, buffer) -> dict[str, float]:
         """Optional hook after each collected batch, with this group's replay buffer (read it,
         do not keep it: the trainer owns it); returns metrics to log."""

@@ -70,6 +70,7 @@ class MADDPG(Algorithm):
         self.target_updater = FusedSoftUpdate(self.loss, tau=cfg.tau)
         self.policy = NoisyPolicy(mu, observation_key=(g, "observation"),
                                   action_key=(g, "action"), sigma=cfg.exploration_sigma)
+        self._mu = mu
         self.learns = not cfg.frozen
         networks = {"actor": self.loss.actor_network_params,
                     "qvalue": self.loss.value_network_params}
@@ -98,4 +99,8 @@ class MADDPG(Algorithm):
         ddpg = self.loss(batch)
         out.update(loss_actor=ddpg["loss_actor"], loss_value=ddpg["loss_value"],
                    qvalue=ddpg["pred_value"].mean(), target_value=ddpg["target_value"].mean())
+        out.update(self.imitation_terms(batch))
         return self.gradient_step(out)
+
+    def deterministic_action(self, batch: TensorDictBase) -> torch.Tensor:
+        return self._mu(batch.get((self.spec.group, "observation")))

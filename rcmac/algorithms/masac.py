@@ -71,6 +71,7 @@ class MASAC(Algorithm):
         self.loss.to(device)
         self.target_updater = FusedSoftUpdate(self.loss, tau=cfg.tau)
         self.policy = actor
+        self._actor_net = actor_net
         self.learns = not cfg.frozen
         networks = {"actor": self.loss.actor_network_params,
                     "qvalue": self.loss.qvalue_network_params}
@@ -80,4 +81,9 @@ class MASAC(Algorithm):
 
     def update(self, batch: TensorDictBase, newest=None) -> dict[str, torch.Tensor]:
         out = self.loss(batch)
-        return self.gradient_step({k: out[k] for k in out.keys()})
+        return self.gradient_step({**{k: out[k] for k in out.keys()},
+                                   **self.imitation_terms(batch)})
+
+    def deterministic_action(self, batch: TensorDictBase) -> torch.Tensor:
+        loc, _ = self._actor_net(batch.get((self.spec.group, "observation")))
+        return torch.tanh(loc)

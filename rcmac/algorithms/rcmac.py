@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import torch
 from tensordict import TensorDictBase
 
 from rcmac.algorithms.base import (
@@ -87,6 +88,7 @@ class RCMAC(Algorithm):
         self.needs_next_other_action = cfg.target_other_action == "buffer"
         self.target_updater = FusedSoftUpdate(self.loss, tau=cfg.tau)
         self.policy = RCMACPolicy(actor, competitor, group=spec.group)
+        self._actor, self._competitor = actor, competitor
         self.learns = not cfg.frozen
         groups = {
             "actor": self.loss.actor_network_params,
@@ -106,7 +108,16 @@ class RCMAC(Algorithm):
     def update(self, batch: TensorDictBase,
                newest: NewestSampler | None = None) -> dict[str, float]:
         out = dict(self.loss(batch, fused=True).items())  # one pi + Q pass for J_pi, J_rho
+        out.update(self.imitation_terms(batch))
         if newest is not None and self.cfg.prior_window is not None:
             out["loss_prior"] = self.loss.prior_loss(  # J_P on the newest window
                 newest(self.cfg.prior_window, batch.shape[0]))
         return self.gradient_step(out)
+
+    def deterministic_action(self, batch: TensorDictBase):
+        """``tanh(loc_pi(o_i, â_-i))`` with ``â_-i = tanh(loc_rho(o_i))`` (as it acts in a test),
+        rho's draw detached: the imitation term trains the actor only."""
+        obs = batch.get((self.spec.group, "observation"))
+        with torch.no_grad():
+            predicted = self._competitor.sample(obs, deterministic=True).action
+        return self._actor.sample(obs, predicted, deterministic=True).action

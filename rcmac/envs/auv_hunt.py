@@ -160,6 +160,7 @@ class AUVHuntEnv(EnvBase):
             w_max=game.w_max, r_max=game.dpsi_max / game.dt, max_steps=game.max_steps,
             observe_velocity=game.observe_velocity, near_field_radius=game.near_field_radius,
             body_frame=game.body_frame, near_field_vector=game.near_field_vector,
+            state_relative=game.state_relative,
         )
         self._generator = torch.Generator(device=dev)
         self._generator.seed()
@@ -199,7 +200,7 @@ class AUVHuntEnv(EnvBase):
         flag = lambda: Categorical(2, (B, 1), dtype=torch.bool, device=dev)  # noqa: E731
         self.observation_spec = Composite(
             **obs,
-            state=Unbounded((B, state_dim(nh)), device=dev),
+            state=Unbounded((B, state_dim(nh, per, self.game.state_relative)), device=dev),
             outcome=Categorical(len(Outcome), (B, 1), dtype=torch.long, device=dev),
             nearest_distance=Unbounded((B, 1), device=dev),
             capture_centroid=flag(), capture_ring=flag(), capture_contact=flag(),

@@ -21,7 +21,10 @@ Layout of one agent's observation (fixed; documented in ``docs/game.md``):
 * last, the fraction of the episode's time already used, ``t / max_steps``.
 
 The global ``"state"`` is every vehicle's scaled eta (8 features each, hunters in
-index order, then the evader) followed by the time fraction.
+index order, then the evader) followed by the time fraction; with ``state_relative``, then
+each hunter's features of the evader as its own observation holds them (the per-other
+block above, hunters in index order): the centralised critics resolve the last metres as
+the actors do, where ``x / 500`` in the eta cannot tell a 1 m contact from a 3 m miss.
 """
 
 from __future__ import annotations
@@ -49,8 +52,8 @@ def evader_obs_dim(n_hunters: int, per_other: int = REL_DIM) -> int:
     return OWN_DIM + per_other * n_hunters + REL_DIM + 1
 
 
-def state_dim(n_hunters: int) -> int:
-    return OWN_DIM * (n_hunters + 1) + 1
+def state_dim(n_hunters: int, per_other: int = REL_DIM, relative: bool = False) -> int:
+    return OWN_DIM * (n_hunters + 1) + 1 + (per_other * n_hunters if relative else 0)
 
 
 def others_index(n_agents: int, device=None) -> torch.Tensor:
@@ -82,8 +85,10 @@ class Observer:
         near_field_radius: float | None = None,
         body_frame: bool = False,
         near_field_vector: bool = False,
+        state_relative: bool = False,
     ):
         self.n_hunters = n_hunters
+        self.state_relative = bool(state_relative)
         self.body_frame = bool(body_frame)
         self.near_field_vector = bool(near_field_vector) and near_field_radius is not None
         self.observe_velocity = bool(observe_velocity)
@@ -183,5 +188,7 @@ class Observer:
             tdx, tdy = self.to_body(tdx, tdy, cos_psi[nh:], sin_psi[nh:])
         to_target = self.relative_features(tdx, tdy, tz - e[2])  # [4, 1, B]
         evader_obs = torch.cat((own[:, nh:], rel[:, nh:], to_target, t_frac.unsqueeze(1)), dim=0)
-        state = torch.cat((own.transpose(0, 1).reshape(OWN_DIM * n, B), t_frac), dim=0)
-        return hunter_obs, evader_obs, state
+        state = [own.transpose(0, 1).reshape(OWN_DIM * n, B), t_frac]
+        if self.state_relative:  # each hunter's block of the evader (its last other)
+            state.append(rel[per * (n - 2):, :nh].transpose(0, 1).reshape(per * nh, B))
+        return hunter_obs, evader_obs, torch.cat(state, dim=0)

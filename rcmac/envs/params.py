@@ -66,6 +66,9 @@ class GameParams:
         body_frame: bearings (and relative velocities) are measured from the observer's own
             heading instead of the world's +X axis: "turn towards it" becomes a function of
             one feature (sin of the relative bearing) instead of a product of two.
+        state_relative: the global state (the centralised critics' input) also holds each
+            hunter's features of the evader as its observation has them (relative bearing,
+            distance, with the options above their velocity and near field).
     """
 
     box: tuple[float, float, float] = (500.0, 500.0, 200.0)
@@ -86,6 +89,7 @@ class GameParams:
     near_field_radius: float | None = None
     near_field_vector: bool = False
     body_frame: bool = False
+    state_relative: bool = False
 
     def __post_init__(self) -> None:
         self.box = tuple(float(b) for b in self.box)

@@ -1,5 +1,6 @@
 """Policies that are not learned: scripted hunters and evaders (docs/algorithm.md#competitive-training)."""
 
+from rcmac.policies.guide import GuideLabel
 from rcmac.policies.jump_start import JumpStart
 from rcmac.policies.mixture import MixturePolicy
 from rcmac.policies.scripted import (
@@ -25,6 +26,7 @@ __all__ = [
     "HUNTER_POLICIES",
     "EvaderPolicy",
     "EvasiveEvader",
+    "GuideLabel",
     "HunterPolicy",
     "InterceptHunters",
     "JointPolicy",

@@ -58,6 +58,25 @@ class JumpStartConfig:
 
 
 @dataclass
+class ImitateConfig:
+    """A group's actor also imitates a scripted guide (docs/training.md#imitation): the guide
+    labels every state the group meets in training with its own action, the replay keeps the
+    label, and the actor's loss gets ``w * sum_d (a_d - a_guide_d)^2`` on its deterministic
+    action, with ``w`` falling linearly from ``weight`` to 0 at ``until`` (a share of the
+    budget); after that the group learns from its reward alone."""
+
+    policy: str = "intercept"
+    weight: float = 1.0
+    until: float = 0.5
+
+    def __post_init__(self):
+        if not (math.isfinite(self.weight) and self.weight >= 0):
+            raise ValueError(f"weight={self.weight}: must be a finite number >= 0")
+        if not 0 < self.until <= 1:
+            raise ValueError(f"until={self.until}: a share of the budget in (0, 1]")
+
+
+@dataclass
 class CurriculumConfig:
     """One game parameter moved during training (docs/training.md#curriculum): it starts at
     ``start`` and moves linearly to the configured game's own value, which it reaches at
@@ -93,6 +112,10 @@ def _from_mapping(cls, value, where: str):
 
 def jump_start_config(value, where: str) -> JumpStartConfig:
     return _from_mapping(JumpStartConfig, value, where)
+
+
+def imitate_config(value, where: str) -> ImitateConfig:
+    return _from_mapping(ImitateConfig, value, where)
 
 
 def curriculum_config(value, where: str) -> CurriculumConfig:
@@ -137,6 +160,8 @@ class TrainConfig:
     learn_from: dict[str, float] = field(default_factory=dict)  # start a group at this share
     # per group: {policy, steps, until} (JumpStartConfig): a scripted guide's first steps
     jump_start: dict[str, Any] = field(default_factory=dict)
+    # per group: {policy, weight, until} (ImitateConfig): the actor imitates a scripted guide
+    imitate: dict[str, Any] = field(default_factory=dict)
     # per game parameter: {start, until} (CurriculumConfig), e.g.
     # {capture_contact_radius: {start: 5, until: 0.5}}; keys: AUVHuntEnv.STAGE_KEYS
     curriculum: dict[str, Any] = field(default_factory=dict)
@@ -158,6 +183,8 @@ class TrainConfig:
             self.play[g] = play_config(p, f"train.play.{g}")
         for g, j in self.jump_start.items():
             self.jump_start[g] = jump_start_config(j, f"train.jump_start.{g}")
+        for g, i in self.imitate.items():
+            self.imitate[g] = imitate_config(i, f"train.imitate.{g}")
         from rcmac.envs.auv_hunt import AUVHuntEnv
 
         for k, v in self.curriculum.items():

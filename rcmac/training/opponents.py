@@ -16,7 +16,7 @@ from collections.abc import Mapping
 import torch
 from tensordict.nn import TensorDictModuleBase
 
-from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, JumpStart, MixturePolicy
+from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, GuideLabel, JumpStart, MixturePolicy
 
 SCRIPTED = {"hunters": HUNTER_POLICIES, "evader": EVADER_POLICIES}
 
@@ -109,3 +109,13 @@ class OpponentPool:
         self.generator.set_state(state["generator"])
         for g, p in self.groups.items():
             p.load_state_dict(state["groups"][g])
+
+
+def guide_label(group: str, policy: TensorDictModuleBase, cfg, env) -> GuideLabel:
+    """``policy`` with a scripted guide labelling its states (``cfg``: an
+    :class:`~rcmac.training.config.ImitateConfig`)."""
+    table = SCRIPTED[group]
+    if cfg.policy not in table:
+        raise ValueError(f"train.imitate.{group}.policy={cfg.policy!r}: scripted {group} "
+                         f"are {', '.join(sorted(table))}")
+    return GuideLabel(group, policy, table[cfg.policy].from_env(env))

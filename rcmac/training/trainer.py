@@ -35,10 +35,15 @@ from rcmac.envs.config import make_env, to_plain
 from rcmac.envs.groups import GROUPS
 from rcmac.evaluation.metrics import EpisodeTracker, summarize
 from rcmac.policies import JointPolicy
-from rcmac.training.config import curriculum_config, jump_start_config, play_config
+from rcmac.training.config import (
+    curriculum_config,
+    imitate_config,
+    jump_start_config,
+    play_config,
+)
 from rcmac.training.curriculum import curriculum_stage
 from rcmac.training.logging import MetricsLogger
-from rcmac.training.opponents import OpponentPool, jump_start
+from rcmac.training.opponents import OpponentPool, guide_label, jump_start
 from rcmac.training.replay import (
     NextOtherAction,
     buffer_state,
@@ -151,6 +156,15 @@ class Trainer:
                 if g not in members:
                     raise ValueError(f"train.jump_start.{g}: no such group")
                 members[g] = self.jump_starts[g] = jump_start(g, members[g], j, self.env, gen)
+        # a scripted guide labels the states of an imitating group (train.imitate)
+        self._imitate = {g: imitate_config(i, f"train.imitate.{g}")
+                         for g, i in to_plain(c.train.imitate).items()}
+        for g, i in self._imitate.items():
+            if g not in self.learning:
+                raise ValueError(f"train.imitate.{g}: " + (
+                    f"the {g} group does not learn ({self.algos[g].name}); imitation trains a "
+                    "learner's actor" if g in self.algos else "no such group"))
+            members[g] = guide_label(g, members[g], i, self.env)
         self.policy = JointPolicy(members)
         # a curriculum moves game parameters from their start values to the configured
         # game's own (train.curriculum); checked here, at the first stage, not mid-run
@@ -488,6 +502,7 @@ class Trainer:
             for k, v in self.algos[g].after_collection(self.buffers[g]).items():
                 self._losses.setdefault(f"{g}/{k}", []).append(torch.as_tensor(v))
         if all(len(self.buffers[g]) >= c.train.warmup_frames for g in self.learning):
+            self._schedule_imitation()
             mark = time.perf_counter()
             self._updates(c.train.updates_per_batch)
             self.timings["update_s"] += time.perf_counter() - mark
@@ -513,6 +528,12 @@ class Trainer:
         for g, j in self.jump_starts.items():
             cfg = self._jump_cfgs[g]
             j.horizon_max = round(cfg.steps * max(0.0, 1.0 - used / cfg.until))
+
+    def _schedule_imitation(self) -> None:
+        """Lower each imitation weight with the budget used (linear to 0 at ``until``)."""
+        used = self.budget_used()
+        for g, i in self._imitate.items():
+            self.algos[g].imitation_weight = i.weight * max(0.0, 1.0 - used / i.until)
 
     def budget_used(self) -> float:
         """The share of the training budget used so far (the largest over the budgets set)."""
@@ -578,7 +599,7 @@ class Trainer:
                   flush=True)
 
     def _transitions(self, batch, g: str):
-        extra = self.algos[g].extra_keys
+        extra = self.algos[g].extra_keys + (("guide_action",) if g in self._imitate else ())
         if g in self.next_actions:
             return self.next_actions[g](group_transitions(batch, g, extra, flatten=False))
         return group_transitions(batch, g, extra)
@@ -598,6 +619,8 @@ class Trainer:
             row[f"{g}/episode_reward"] = s.get(f"{g}_mean_reward", math.nan)
             row[f"{g}/reward_per_step"] = s.get(f"{g}_reward_per_step", math.nan)
         row.update({k: torch.stack(list(v)).float().mean().item() for k, v in losses.items()})
+        for g in self._imitate:
+            row[f"{g}/imitation_weight"] = self.algos[g].imitation_weight
         if self._curriculum:
             stage = self.env.stage()
             row.update({f"stage/{k}": stage[k] for k in self._curriculum})

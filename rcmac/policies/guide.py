@@ -1,0 +1,30 @@
+"""A scripted guide that labels every state a group meets with its own action, for the
+learner's imitation term (docs/training.md#imitation); the group's action is left as played.
+
+The labels are DAgger's (Ross, Gordon, Bagnell 2011): the guide's action at the states the
+learner's own games reach, not only at the guide's, so the learner is taught what to do
+where its mistakes take it.
+"""
+
+from __future__ import annotations
+
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+
+class GuideLabel(TensorDictModuleBase):
+    """``policy`` plays; ``guide``'s action at the same state goes to ``(group, "guide_action")``."""
+
+    def __init__(self, group: str, policy: TensorDictModuleBase, guide: TensorDictModuleBase):
+        super().__init__()
+        self.group, self.policy, self.guide = group, policy, guide
+        self.action_key = (group, "action")
+        self.label_key = (group, "guide_action")
+        self.in_keys = list(dict.fromkeys([*policy.in_keys, *guide.in_keys]))
+        self.out_keys = list(dict.fromkeys([*policy.out_keys, self.label_key]))
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        label = self.guide(tensordict.clone(False)).get(self.action_key)
+        out = self.policy(tensordict)
+        out.set(self.label_key, label)
+        return out

@@ -1,0 +1,73 @@
+"""Imitation of a scripted guide (train.imitate): the guide labels the states a group meets,
+the replay keeps the labels, the actor's loss pulls its action towards them with a weight
+that falls to 0 at ``until``."""
+
+import csv
+
+import pytest
+import torch
+
+from rcmac.envs import AUVHuntEnv
+from rcmac.policies import GuideLabel, make_scripted_policy
+from rcmac.training.config import TrainConfig
+from tests.test_training import compose_cfg
+
+
+def test_the_guide_labels_the_state_and_leaves_the_action_as_played():
+    env = AUVHuntEnv("B", num_envs=8, seed=0)
+    played = make_scripted_policy(env, "pursuit", "straight").policies["hunters"]
+    guide = make_scripted_policy(env, "intercept", "straight").policies["hunters"]
+    td = env.reset()
+    for _ in range(5):  # a few steps in, where pursuit and intercept differ
+        td = env.step(make_scripted_policy(env, "pursuit", "straight")(td))["next"]
+    out = GuideLabel("hunters", played, guide)(td.clone())
+    torch.testing.assert_close(out["hunters", "action"], played(td.clone())["hunters", "action"])
+    torch.testing.assert_close(out["hunters", "guide_action"],
+                               guide(td.clone())["hunters", "action"])
+    assert not torch.allclose(out["hunters", "action"], out["hunters", "guide_action"])
+
+
+@pytest.mark.parametrize("algo", ["masac", "rcmac", "maddpg"])
+def test_imitation_pulls_the_actor_to_the_guide_and_its_weight_falls_to_zero(tmp_path, algo):
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.episodes=100000", "train.max_frames=1024",
+                      "train.updates_per_batch=8", "train.batch_size=64",
+                      f"agent@algo.hunters={algo}", "agent@algo.evader=scripted",
+                      "algo.evader.policy=straight",
+                      "+train.imitate.hunters={policy:intercept,weight:10,until:0.8}",
+                      drop=("algo.evader.num_cells", "train.episodes"))
+    trainer = Trainer(cfg)
+    hunters = trainer.algos["hunters"]
+    trainer.train()
+    # the replay holds the guide's action at each stored state
+    batch = trainer.buffers["hunters"].sample()
+    assert batch["hunters", "guide_action"].shape == batch["hunters", "action"].shape
+    rows = [r for r in csv.DictReader((tmp_path / "metrics" / "train.csv").open())
+            if r.get("hunters/imitation_mse")]
+    mse = [float(r["hunters/imitation_mse"]) for r in rows]
+    weights = [float(r["hunters/imitation_weight"]) for r in rows]
+    assert min(mse) < 0.7 * mse[0], mse  # the actor moved towards the guide
+    assert weights[0] > weights[-1] and weights[0] <= 10
+    trainer.counters["frames"] = 820  # past until (0.8 of 1024): the reward alone
+    trainer._schedule_imitation()
+    assert hunters.imitation_weight == 0.0
+    terms = hunters.imitation_terms(batch)
+    assert float(terms["loss_imitation"]) == 0.0 and float(terms["imitation_mse"]) > 0
+
+
+def test_imitation_configs_are_checked(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    with pytest.raises(ValueError, match="weight"):
+        TrainConfig(imitate={"hunters": {"weight": -1.0}})
+    with pytest.raises(ValueError, match="until"):
+        TrainConfig(imitate={"hunters": {"until": 0.0}})
+    with pytest.raises(ValueError, match="unknown key"):
+        TrainConfig(imitate={"hunters": {"polcy": "intercept"}})
+    with pytest.raises(ValueError, match="scripted hunters are"):
+        Trainer(compose_cfg(tmp_path / "a", "+train.imitate.hunters={policy:straight}"))
+    with pytest.raises(ValueError, match="does not learn"):
+        Trainer(compose_cfg(tmp_path / "b", "agent@algo.evader=scripted",
+                            "+train.imitate.evader={policy:evasive}",
+                            drop=("algo.evader.num_cells",)))
