@@ -183,3 +183,32 @@ def test_rcmac_with_the_buffers_next_action_asks_the_replay_for_it():
     batch = fake_batch(GROUP)
     out = actual.update(batch)
     assert torch.isfinite(out["loss_qvalue"])
+
+
+@pytest.mark.parametrize("name", ["masac", "maddpg", "rcmac"])
+def test_reward_scale_is_the_same_update_as_scaled_rewards(name):
+    """``algo.<group>.reward_scale=s``: one update on a batch is the update the same learner
+    makes, unscaled, on the batch with its rewards times s (docs/training.md#reward-scale)."""
+    batch = fake_batch(GROUP)
+    batch.set(("hunters", "predicted_other_action"), batch["hunters", "other_action"].clone())
+    scaled = batch.clone()
+    scaled["next", "hunters", "reward"] = 100 * scaled["next", "hunters", "reward"] * 0.05
+
+    def trained(scale, data):
+        torch.manual_seed(0)
+        algo = build_algorithm({"name": name, "reward_scale": scale, "num_cells": [16, 16],
+                                "prior_window": None} if name == "rcmac" else
+                               {"name": name, "reward_scale": scale, "num_cells": [16, 16]},
+                               GROUP, "cpu")
+        torch.manual_seed(1)
+        algo.update(data)
+        return algo.state_dict()
+
+    batch["next", "hunters", "reward"] = 100 * batch["next", "hunters", "reward"]
+    a, b = trained(0.05, batch.clone()), trained(1.0, scaled)
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], msg=k)
+    c = trained(1.0, batch.clone())
+    assert any(not torch.allclose(a[k], c[k]) for k in a if a[k].is_floating_point())
+    with pytest.raises(ValueError, match="reward_scale"):
+        build_algorithm({"name": name, "reward_scale": 0.0}, GROUP, "cpu")

@@ -13,4 +13,5 @@ share_params: true
 grad_clip: 10.0         # gradient-norm limit of every network (null: none)
 grad_clip_per_network: {}  # per network, e.g. {actor: 1.0, qvalue: 10.0}
 loss_function: smooth_l1  # critic regression (torchrl SACLoss's default) | l2
+reward_scale: 1.0       # the critics regress on reward * reward_scale (docs/training.md#reward-scale)
 frozen: false

@@ -1,8 +1,12 @@
-# RCMAC as the training recipe runs it (docs/algorithm.md#fixed-opponent): the critic
-# regressed with Huber (smooth_l1, as MASAC's SACLoss) and its target bootstrapped on the
-# others' actual next actions instead of rho's draw.
+# RCMAC as the training recipe runs it (docs/algorithm.md#fixed-opponent): the critic's
+# target bootstrapped on the others' actual next actions instead of rho's draw; rewards x 0.05
+# for an l2 critic, with alpha and beta scaled alike (the paper's beta 1 at the paper's reward
+# size is 0.05 here; docs/training.md#reward-scale).
 defaults:
   - rcmac
   - _self_
-loss_function: smooth_l1
 target_other_action: buffer
+loss_function: l2
+reward_scale: 0.05
+alpha_init: 0.01
+beta: 0.05

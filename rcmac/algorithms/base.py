@@ -111,6 +111,15 @@ class Algorithm(nn.Module):
         mse = (self.deterministic_action(batch) - label).pow(2).sum(-1).mean()
         return {"loss_imitation": self.imitation_weight * mse, "imitation_mse": mse.detach()}
 
+    def scale_reward(self, batch: TensorDictBase) -> TensorDictBase:
+        """The minibatch with its rewards times ``reward_scale`` (in place: a sampled batch is
+        the learner's own copy, the replay is untouched)."""
+        scale = getattr(self.cfg, "reward_scale", 1.0)
+        if scale != 1.0:
+            key = ("next", self.spec.group, "reward")
+            batch.set(key, batch.get(key) * scale)
+        return batch
+
     def after_collection(self, buffer) -> dict[str, float]:
         """Optional hook after each collected batch, with this group's replay buffer (read it,
         do not keep it: the trainer owns it); returns metrics to log."""
@@ -201,10 +210,16 @@ class LearnerConfig:
     # the critic's regression loss: l2 (0.5 (Q - y)^2, eq. 11 as printed) or smooth_l1
     # (Huber, delta 1: the +-100 outcomes' errors do not swamp the critic's steps)
     loss_function: str = "l2"
+    # the critics regress on reward * reward_scale (docs/training.md#reward-scale): with the
+    # +-100 outcomes and a Huber loss, a scale that keeps most TD errors under 1 makes the
+    # critic learn the mean of its target rather than a median that ignores rare captures
+    reward_scale: float = 1.0
     frozen: bool = False
 
     def __post_init__(self):
         check_learner_config(self)
+        if not self.reward_scale > 0:
+            raise ValueError(f"reward_scale={self.reward_scale}: must be > 0")
         if self.loss_function not in ("l2", "smooth_l1"):
             raise ValueError(f"loss_function={self.loss_function!r}: one of l2, smooth_l1")
 

@@ -89,6 +89,7 @@ class MADDPG(Algorithm):
         return not self.cfg.infer_policies
 
     def update(self, batch: TensorDictBase, newest=None) -> dict[str, torch.Tensor]:
+        batch = self.scale_reward(batch)
         g = self.spec.group
         out = {}
         if self.inference is not None:

@@ -80,6 +80,7 @@ class MASAC(Algorithm):
         self.setup_optimizers(networks, lr=cfg.lr)
 
     def update(self, batch: TensorDictBase, newest=None) -> dict[str, torch.Tensor]:
+        batch = self.scale_reward(batch)
         out = self.loss(batch)
         return self.gradient_step({**{k: out[k] for k in out.keys()},
                                    **self.imitation_terms(batch)})

@@ -107,6 +107,7 @@ class RCMAC(Algorithm):
 
     def update(self, batch: TensorDictBase,
                newest: NewestSampler | None = None) -> dict[str, float]:
+        batch = self.scale_reward(batch)
         out = dict(self.loss(batch, fused=True).items())  # one pi + Q pass for J_pi, J_rho
         out.update(self.imitation_terms(batch))
         if newest is not None and self.cfg.prior_window is not None:
