@@ -101,6 +101,13 @@ class Algorithm(nn.Module):
         with the gradient reaching the actor only (the imitation term's input)."""
         raise NotImplementedError(f"{self.name}: has no actor to imitate with")
 
+    def critic_value(self, batch: TensorDictBase) -> torch.Tensor:
+        """The critic's ``Q(s, a_i, a_-i)`` at the batch's ``state``, ``(group, "action")`` and
+        ``(group, "other_action")``, the minimum over twin critics, ``[*B, n_agents]``, in the
+        critic's units (rewards times ``reward_scale``): what :mod:`rcmac.evaluation.calibration`
+        compares with the returns of played games."""
+        raise NotImplementedError(f"{self.name}: has no critic")
+
     def imitation_terms(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         """``loss_imitation = w * mean sum_d (a_d - a_guide_d)^2`` and the unweighted
         ``imitation_mse``, where the batch holds the guide's labels ``(group, "guide_action")``

@@ -105,3 +105,11 @@ class MADDPG(Algorithm):
 
     def deterministic_action(self, batch: TensorDictBase) -> torch.Tensor:
         return self._mu(batch.get((self.spec.group, "observation")))
+
+    def critic_value(self, batch: TensorDictBase) -> torch.Tensor:
+        """``Q(s, a_i, a_-i)`` of the one critic (DDPGLoss's online parameters)."""
+        loss = self.loss
+        td = batch.select(*loss.value_network.in_keys, strict=False)
+        with loss.value_network_params.to_module(loss.value_network):
+            td = loss.value_network(td)
+        return td.get((self.spec.group, "state_action_value")).squeeze(-1)

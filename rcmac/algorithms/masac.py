@@ -88,3 +88,10 @@ class MASAC(Algorithm):
     def deterministic_action(self, batch: TensorDictBase) -> torch.Tensor:
         loc, _ = self._actor_net(batch.get((self.spec.group, "observation")))
         return torch.tanh(loc)
+
+    def critic_value(self, batch: TensorDictBase) -> torch.Tensor:
+        """``min_k Q_k(s, a_i, a_-i)`` of the twin critics (SACLoss's vmapped pair)."""
+        loss = self.loss
+        q = loss._vmap_qnetworkN0(batch.select(*loss.qvalue_network.in_keys, strict=False),
+                                  loss.qvalue_network_params)
+        return q.get((self.spec.group, "state_action_value")).squeeze(-1).min(0).values

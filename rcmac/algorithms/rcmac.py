@@ -122,3 +122,9 @@ class RCMAC(Algorithm):
         with torch.no_grad():
             predicted = self._competitor.sample(obs, deterministic=True).action
         return self._actor.sample(obs, predicted, deterministic=True).action
+
+    def critic_value(self, batch: TensorDictBase) -> torch.Tensor:
+        """``min_k Q_k(s, a_i, a_-i)`` of the twin critics at the played ``a_-i``."""
+        g = self.spec.group
+        return self.loss._min_q(batch.get("state"), batch.get((g, "action")),
+                                batch.get((g, "other_action"))).squeeze(-1)
