@@ -133,3 +133,20 @@ def test_the_recipe_pays_its_own_terms_and_none_of_the_papers(scenario):
     evader = {name for name, _, _ in env.reward_fn.evader_terms}
     assert hunters == {"closing", "intercepting", "separation", "finish"}
     assert evader == {"escaping", "outcome"}
+
+
+def test_the_recipe_composes_with_a_scripted_opponent(tmp_path):
+    """The fixed-opponent case: ``+preset=hunt`` sets learner keys (alpha_init,
+    reward_scale, ...) for both groups, and a scripted evader, which has none, must still
+    build; the learning hunters get the recipe's values."""
+    from rcmac.algorithms import build_algorithms
+    from rcmac.api import compose, make_env
+    from rcmac.envs.config import to_plain
+
+    cfg = compose(["+preset=[make_train,hunt]", "agent@algo.hunters=masac",
+                   "agent@algo.evader=scripted", "algo.evader.policy=straight"])
+    env = make_env("a", overrides=["+preset=hunt"])
+    algos = build_algorithms(to_plain(cfg.algo), env, "cpu")
+    assert algos["evader"].name == "scripted" and not algos["evader"].learns
+    hunters = algos["hunters"].cfg
+    assert (hunters.reward_scale, hunters.alpha_init, hunters.loss_function) == (0.05, 0.01, "l2")

@@ -13,7 +13,7 @@ from importlib.metadata import entry_points
 
 from omegaconf import DictConfig, OmegaConf
 
-from rcmac.algorithms.base import Algorithm, GroupSpec, LearnerConfig
+from rcmac.algorithms.base import Algorithm, GroupSpec, SoftLearnerConfig
 from rcmac.checkpoint import load_checkpoint
 
 ALGORITHMS: dict[str, type[Algorithm]] = {}
@@ -109,11 +109,11 @@ def parse_algo_config(cfg: Mapping | DictConfig, group: str):
         cls = algorithm_class(raw["name"])
     name = raw["name"]
     if not getattr(cls, "learns", True):
-        # a group that never learns has no networks or optimisers: the learners' keys that
+        # a group that never learns has no networks or optimisers: the (soft) learners' keys that
         # presets set for both groups (num_cells, lr, gamma, ...) do not apply to it, so a
         # preset composes with agent@algo.<group>=scripted
         own = set(cls.config_class.__dataclass_fields__)
-        for key in set(LearnerConfig.__dataclass_fields__) - own:
+        for key in set(SoftLearnerConfig.__dataclass_fields__) - own:
             raw.pop(key, None)
     schema = OmegaConf.structured(cls.config_class)
     try:
