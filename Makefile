@@ -54,7 +54,8 @@ bench-capture: install
 	$(PY) bench/time_to_capture.py $(CAPTURE_DIR)
 
 # Does it hunt? (docs/training.md#the-recipe) The fixed-opponent regression case in A: hunters
-# learn alone against scripted evaders (the straight one in 80% of the games) with the recipe, RCMAC (rcmac_hunt) and MASAC, HUNT_SEEDS
+# learn alone against scripted evaders (the preset's mix: straight 70% of the games, potential
+# 20%, evasive 10%) with the recipe, RCMAC (rcmac_hunt) and MASAC, HUNT_SEEDS
 # seeds, HUNT_FRAMES frames each, two runs at a time on one thread each; then `make train`
 # (the self-play recipe, 12 minutes per seed). Every run's test and panel results, every seed shown: bench/results/hunt.json.
 HUNT_DIR    ?= results/hunt
@@ -65,8 +66,7 @@ HUNT := $(VENV)/bin/rcmac-train --multirun '+preset=[make_train,hunt]' hydra/lau
 	train.max_minutes=30 train.num_threads=1 train.progress=false eval.scripted_episodes=500
 bench-hunt: install
 	$(HUNT) agent@algo.hunters=rcmac_hunt,masac agent@algo.evader=scripted \
-	    algo.evader.policy=straight 'train.play.evader={current: 0.5, pool: 0.2, scripted: {straight: 0.1, potential: 0.1, evasive: 0.1}}' \
-	    hydra.sweep.dir=$(HUNT_DIR)/fixed_straight
+	    algo.evader.policy=straight hydra.sweep.dir=$(HUNT_DIR)/fixed_straight
 	$(HUNT) algo=rcmac_hunt train.max_frames=null train.max_minutes=12 \
 	    hydra.sweep.dir=$(HUNT_DIR)/selfplay
 	$(PY) bench/hunt_bench.py $(HUNT_DIR)/fixed_straight/* $(HUNT_DIR)/selfplay/*

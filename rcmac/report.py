@@ -32,7 +32,7 @@ from omegaconf import OmegaConf
 from rcmac.envs.groups import GROUPS
 from rcmac.envs.rules import Outcome
 from rcmac.evaluation.curves import read_episodes, smooth
-from rcmac.evaluation.stats import MeanCI, band, mean_ci
+from rcmac.evaluation.stats import MeanCI, band, json_safe, mean_ci
 
 ORDER = ["rcmac", "maddpg", "masac", "rcmac (adversarial)"]
 COLOURS = {"rcmac": "#1b9e77", "maddpg": "#d95f02", "masac": "#7570b3",
@@ -464,19 +464,8 @@ def write_report(root: str | Path, out: str | Path | None = None,
     (out / "report.md").write_text("\n".join(md) + "\n")
     as_json = {f"{lab}|{s}": {k: (v.__dict__ if isinstance(v, MeanCI) else v)
                               for k, v in row.items()} for (lab, s), row in cells.items()}
-    (out / "report.json").write_text(json.dumps(_json_safe(as_json), indent=2))
+    (out / "report.json").write_text(json.dumps(json_safe(as_json), indent=2))
     return out / "report.md"
-
-
-def _json_safe(obj):
-    """NaN and inf as null: strict JSON has neither."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -53,7 +53,7 @@ def test_imitation_pulls_the_actor_to_the_guide_and_its_weight_falls_to_zero(tmp
     trainer._schedule_imitation()
     assert hunters.imitation_weight == 0.0
     terms = hunters.imitation_terms(batch)
-    assert float(terms["loss_imitation"]) == 0.0 and float(terms["imitation_mse"]) > 0
+    assert float(terms["loss_imitation"].detach()) == 0.0 and float(terms["imitation_mse"]) > 0
 
 
 def test_imitation_configs_are_checked(tmp_path):

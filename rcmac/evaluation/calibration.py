@@ -44,6 +44,7 @@ from rcmac.envs.config import make_env
 from rcmac.envs.groups import EVADER, GROUPS, HUNTERS
 from rcmac.envs.rules import Outcome
 from rcmac.evaluation.loading import load_algorithms
+from rcmac.evaluation.stats import json_safe
 from rcmac.modules import other_actions
 from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, JointPolicy
 
@@ -214,17 +215,6 @@ def format_table(result: dict) -> str:
     return "\n".join([head, *rows])
 
 
-def _json_safe(obj):
-    """NaN and inf as null: strict JSON has neither."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="rcmac-calibrate", description=__doc__.split("\n\n")[0])
     p.add_argument("checkpoint", help="a checkpoint file or a run folder (its final.pt)")
@@ -253,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         out = Path(args.json)
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(_json_safe(result), indent=2))
+        out.write_text(json.dumps(json_safe(result), indent=2))
         print(f"wrote {out}")
     return 0
 

@@ -76,3 +76,14 @@ def band(curves: list[np.ndarray], confidence: float = 0.95,
     if bounds is not None:
         lo, hi = np.clip(lo, *bounds), np.clip(hi, *bounds)
     return mean, lo, hi
+
+
+def json_safe(obj):
+    """``obj`` with NaN and inf as None (null): strict JSON has neither."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj
