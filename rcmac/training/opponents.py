@@ -72,11 +72,8 @@ def jump_start(group: str, policy: TensorDictModuleBase, cfg, env,
                generator: torch.Generator) -> JumpStart:
     """``policy`` with a scripted guide for the first steps of each game (``cfg``: a
     :class:`~rcmac.training.config.JumpStartConfig`)."""
-    table = SCRIPTED[group]
-    if cfg.policy not in table:
-        raise ValueError(f"train.jump_start.{group}.policy={cfg.policy!r}: scripted {group} "
-                         f"are {', '.join(sorted(table))}")
-    return JumpStart(group, policy, table[cfg.policy].from_env(env), num_envs=env.num_envs,
+    guide = scripted_player(group, cfg.policy, f"train.jump_start.{group}.policy", env)
+    return JumpStart(group, policy, guide, num_envs=env.num_envs,
                      horizon_max=cfg.steps, generator=generator, device=env.device)
 
 
@@ -114,8 +111,14 @@ class OpponentPool:
 def guide_label(group: str, policy: TensorDictModuleBase, cfg, env) -> GuideLabel:
     """``policy`` with a scripted guide labelling its states (``cfg``: an
     :class:`~rcmac.training.config.ImitateConfig`)."""
+    return GuideLabel(group, policy,
+                      scripted_player(group, cfg.policy, f"train.imitate.{group}.policy", env))
+
+
+def scripted_player(group: str, name: str, where: str, env) -> TensorDictModuleBase:
+    """The scripted ``group`` player ``name`` for ``env``; an unknown name fails naming the
+    config key ``where`` and the choices."""
     table = SCRIPTED[group]
-    if cfg.policy not in table:
-        raise ValueError(f"train.imitate.{group}.policy={cfg.policy!r}: scripted {group} "
-                         f"are {', '.join(sorted(table))}")
-    return GuideLabel(group, policy, table[cfg.policy].from_env(env))
+    if name not in table:
+        raise ValueError(f"{where}={name!r}: scripted {group} are {', '.join(sorted(table))}")
+    return table[name].from_env(env)
