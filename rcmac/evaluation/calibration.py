@@ -46,12 +46,11 @@ from rcmac.envs.rules import Outcome
 from rcmac.evaluation.loading import load_algorithms
 from rcmac.evaluation.stats import json_safe
 from rcmac.modules import other_actions
-from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, JointPolicy
+from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, SCRIPTED_POLICIES, JointPolicy
 
 #: the default distance bands' edges (m): [0, 3), [3, 10), [10, 30), [30, 100), [100, inf)
 BANDS = (0.0, 3.0, 10.0, 30.0, 100.0, math.inf)
 LEARNED = "learned"
-SCRIPTED = {HUNTERS: HUNTER_POLICIES, EVADER: EVADER_POLICIES}
 
 
 def discounted_returns(reward: torch.Tensor, done: torch.Tensor, gamma: float) -> torch.Tensor:
@@ -97,10 +96,10 @@ def critic_inputs(rollout, group: str) -> TensorDict:
 def _side_policy(name: str, group: str, env, algos):
     if name == LEARNED:
         return algos[group].policy
-    if name not in SCRIPTED[group]:
-        raise ValueError(f"{group}={name!r}: one of {', '.join(sorted(SCRIPTED[group]))} "
+    if name not in SCRIPTED_POLICIES[group]:
+        raise ValueError(f"{group}={name!r}: one of {', '.join(sorted(SCRIPTED_POLICIES[group]))} "
                          f"or {LEARNED!r} (the checkpoint's own policy)")
-    return SCRIPTED[group][name].from_env(env)
+    return SCRIPTED_POLICIES[group][name].from_env(env)
 
 
 def _nearest_distance(rollout) -> torch.Tensor:

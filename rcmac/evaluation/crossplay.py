@@ -32,9 +32,11 @@ from rcmac.envs.config import make_env, to_plain
 from rcmac.envs.groups import EVADER, HUNTERS
 from rcmac.evaluation.evaluate import play_test_episodes
 from rcmac.evaluation.metrics import wilson_interval
-from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, JointPolicy, MixturePolicy
-
-SCRIPTED = {HUNTERS: HUNTER_POLICIES, EVADER: EVADER_POLICIES}
+from rcmac.policies import (
+    SCRIPTED_POLICIES,
+    JointPolicy,
+    MixturePolicy,
+)
 
 
 class Source:
@@ -42,12 +44,12 @@ class Source:
 
     def __init__(self, spec: str, group: str):
         self.spec, self.group = spec, group
-        self.scripted = spec in SCRIPTED[group]
+        self.scripted = spec in SCRIPTED_POLICIES[group]
         self.state = None
         if not self.scripted:
             if not Path(spec).exists():
                 raise CheckpointError(f"{spec}: neither a scripted {group} "
-                                      f"({', '.join(sorted(SCRIPTED[group]))}) nor a file")
+                                      f"({', '.join(sorted(SCRIPTED_POLICIES[group]))}) nor a file")
             self.state = load_checkpoint(spec)
             if group not in self.state["algorithms"]:
                 raise CheckpointError(f"{self.state['path']}: holds no {group!r} policy")
@@ -70,7 +72,7 @@ class Source:
 
     def policy(self, env):
         if self.scripted:
-            return SCRIPTED[self.group][self.spec].from_env(env)
+            return SCRIPTED_POLICIES[self.group][self.spec].from_env(env)
         cfg = OmegaConf.create(self.state["config"])
         algo_cfg = to_plain(cfg.algo)[self.group]
         algo_cfg.pop("checkpoint", None)

@@ -6,6 +6,7 @@ from rcmac.policies.mixture import MixturePolicy
 from rcmac.policies.scripted import (
     EVADER_POLICIES,
     HUNTER_POLICIES,
+    SCRIPTED_POLICIES,
     EvaderPolicy,
     EvasiveEvader,
     HunterPolicy,
@@ -34,6 +35,7 @@ __all__ = [
     "MixturePolicy",
     "PotentialFieldEvader",
     "PurePursuitHunters",
+    "SCRIPTED_POLICIES",
     "ScriptedPolicy",
     "StraightToTargetEvader",
     "VehicleLimits",

@@ -540,6 +540,8 @@ class JointPolicy(TensorDictModuleBase):
 HUNTER_POLICIES = {"pursuit": PurePursuitHunters, "intercept": InterceptHunters}
 EVADER_POLICIES = {"straight": StraightToTargetEvader, "potential": PotentialFieldEvader,
                    "evasive": EvasiveEvader}
+#: each group's scripted players by name
+SCRIPTED_POLICIES = {"hunters": HUNTER_POLICIES, "evader": EVADER_POLICIES}
 
 
 def make_scripted_policy(

@@ -16,9 +16,12 @@ from collections.abc import Mapping
 import torch
 from tensordict.nn import TensorDictModuleBase
 
-from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, GuideLabel, JumpStart, MixturePolicy
-
-SCRIPTED = {"hunters": HUNTER_POLICIES, "evader": EVADER_POLICIES}
+from rcmac.policies import (
+    SCRIPTED_POLICIES,
+    GuideLabel,
+    JumpStart,
+    MixturePolicy,
+)
 
 
 class GroupPlay:
@@ -26,7 +29,7 @@ class GroupPlay:
 
     def __init__(self, group: str, policy: TensorDictModuleBase, play, env, *,
                  pool_size: int, generator: torch.Generator):
-        table = SCRIPTED[group]
+        table = SCRIPTED_POLICIES[group]
         unknown = sorted(set(play.scripted) - set(table))
         if unknown:
             raise ValueError(f"train.play.{group}.scripted: unknown {unknown}; scripted "
@@ -118,7 +121,7 @@ def guide_label(group: str, policy: TensorDictModuleBase, cfg, env) -> GuideLabe
 def scripted_player(group: str, name: str, where: str, env) -> TensorDictModuleBase:
     """The scripted ``group`` player ``name`` for ``env``; an unknown name fails naming the
     config key ``where`` and the choices."""
-    table = SCRIPTED[group]
+    table = SCRIPTED_POLICIES[group]
     if name not in table:
         raise ValueError(f"{where}={name!r}: scripted {group} are {', '.join(sorted(table))}")
     return table[name].from_env(env)
