@@ -180,6 +180,29 @@ def test_nan_stops_training_naming_the_loss_group_and_update(tmp_path):
         assert torch.isfinite(v.float()).all()
 
 
+def test_a_kill_while_naming_a_checkpoint_leaves_latest_to_resume_from(tmp_path, monkeypatch):
+    """The state goes to latest.pt before it gets its name (ckpt_N.pt, final.pt): a run killed
+    between the two still resumes, and no named checkpoint exists without its latest.pt."""
+    import rcmac.training.trainer as trainer_module
+
+    cfg = compose_cfg(tmp_path, "train.checkpoint_every_batches=1000",
+                      "train.checkpoint_every_min=null", "train.max_frames=400")
+    trainer = Trainer(cfg)
+    trainer.train()
+    done = load_checkpoint(tmp_path / "checkpoints" / "final.pt")["counters"]
+
+    def killed(src, dst):
+        raise KeyboardInterrupt  # the process dies before the named link is made
+
+    monkeypatch.setattr(trainer_module, "link_or_copy", killed)
+    trainer.counters["batches"] += 1
+    with pytest.raises(KeyboardInterrupt):
+        trainer.save("ckpt_99999999")
+    assert not (tmp_path / "checkpoints" / "ckpt_99999999.pt").exists()
+    state = load_resumable(tmp_path)
+    assert state["counters"]["batches"] == done["batches"] + 1
+
+
 def test_gradient_clipping_per_network():
     spec = GroupSpec(group="hunters", n_agents=2, observation_dim=5, action_dim=3,
                      state_dim=9, group_sizes={"hunters": 2, "evader": 1})

@@ -293,8 +293,10 @@ class Trainer:
 
     def save(self, name: str) -> Path:
         self._check_parameters()  # never write a checkpoint with NaN/inf parameters
-        path = save_checkpoint(self.state(), self.run_dir / "checkpoints" / f"{name}.pt")
-        link_or_copy(path, path.with_name("latest.pt"))
+        # latest.pt first, then its name: a run killed in between still resumes from latest.pt,
+        # and a named checkpoint never exists without the latest.pt that holds the same state
+        latest = save_checkpoint(self.state(), self.run_dir / "checkpoints" / "latest.pt")
+        path = link_or_copy(latest, latest.with_name(f"{name}.pt"))
         self.last_checkpoint = path
         return path
 
