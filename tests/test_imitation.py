@@ -63,6 +63,8 @@ def test_imitation_configs_are_checked(tmp_path):
         TrainConfig(imitate={"hunters": {"weight": -1.0}})
     with pytest.raises(ValueError, match="until"):
         TrainConfig(imitate={"hunters": {"until": 0.0}})
+    with pytest.raises(ValueError, match="floor"):
+        TrainConfig(imitate={"hunters": {"weight": 1.0, "floor": 2.0}})
     with pytest.raises(ValueError, match="unknown key"):
         TrainConfig(imitate={"hunters": {"polcy": "intercept"}})
     with pytest.raises(ValueError, match="scripted hunters are"):
@@ -71,3 +73,19 @@ def test_imitation_configs_are_checked(tmp_path):
         Trainer(compose_cfg(tmp_path / "b", "agent@algo.evader=scripted",
                             "+train.imitate.evader={policy:evasive}",
                             drop=("algo.evader.num_cells",)))
+
+
+def test_imitation_weight_falls_to_its_floor_and_stays(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.max_frames=1000", "train.episodes=100000",
+                      "agent@algo.evader=scripted", "algo.evader.policy=straight",
+                      "+train.imitate.hunters={policy:intercept,weight:10,until:0.5,floor:2}",
+                      drop=("algo.evader.num_cells", "train.episodes"))
+    trainer = Trainer(cfg)
+    seen = []
+    for frames in (0, 250, 500, 750, 1000):
+        trainer.counters["frames"] = frames
+        trainer._schedule_imitation()
+        seen.append(trainer.algos["hunters"].imitation_weight)
+    assert seen == pytest.approx([10.0, 6.0, 2.0, 2.0, 2.0])

@@ -424,3 +424,36 @@ def test_target_on_the_buffers_next_other_action():
         torch.testing.assert_close(loss._soft_target(data, noise, loss.alpha, term), got)
     with pytest.raises(ValueError, match="target_other_action"):
         make_loss(target_other_action="nope")
+
+
+def test_actor_scored_at_the_others_actual_action():
+    """``actor_other_action="buffer"``: J_pi = alpha log pi(a|o, â) - min_k Q(s, a, a_-i) with
+    a ~ pi(.|o, â), â rho's draw (the actor is still conditioned on it) and a_-i the replay's
+    actual joint action; J_rho, J_Q and the fused path are as before."""
+    loss, (actor, competitor, _, critic) = make_loss(actor_other_action="buffer")
+    paper, _ = make_loss(actor_other_action="rho")
+    td = make_batch()
+    noise = fix_noise(loss)
+    fix_noise(paper)
+    obs, other = td["hunters", "observation"], td["hunters", "other_action"]
+    with torch.no_grad():
+        loc_r, log_std_r = competitor(obs)
+        a_hat = torch.tanh(loc_r + log_std_r.exp() * noise["competitor"])
+        loc, log_std = actor(obs, a_hat)
+        u = loc + log_std.exp() * noise["actor"]
+        a = torch.tanh(u)
+        logp = (Normal(loc, log_std.exp()).log_prob(u) - torch.log1p(-a.pow(2))).sum(-1, True)
+        expected = (loss.alpha * logp - critic(td["state"], a, other).min(0).values).mean()
+    for fused in (False, True):  # training calls it fused: the option takes the unfused path
+        out = loss(td, fused=fused)
+        torch.testing.assert_close(out["loss_actor"], expected, atol=1e-5, rtol=1e-5)
+        ref = paper(td, fused=fused)
+        for key in ("loss_qvalue", "loss_competitor"):
+            torch.testing.assert_close(out[key], ref[key])
+    assert not torch.allclose(out["loss_actor"], ref["loss_actor"])  # the option changes J_pi
+    loss.zero_grad()
+    out["loss_actor"].backward()  # it still steps the actor only
+    assert all(p.grad is None or not p.grad.any()
+               for p in loss.competitor_network_params.values(True, True))
+    with pytest.raises(ValueError, match="actor_other_action"):
+        make_loss(actor_other_action="nope")

@@ -18,5 +18,6 @@ loss_function: l2      # critic regression: l2 (0.5 (Q - y)^2, eq. 11) | smooth_
 prior_window: 1024     # fit the prior on the newest 1024 transitions (docs/algorithm.md#resolved); null: the minibatch
 prior_weight_decay: 1.0e-4
 target_other_action: rho  # a'_-i in the critic target: rho (eq. 12) | buffer (the actual, as MASAC)
+actor_other_action: rho   # where J_pi (eq. 15) scores the actor: rho's draw it acts on | buffer (the others' actual a_-i)
 reward_scale: 1.0       # the critics regress on reward * reward_scale (docs/training.md#reward-scale)
 frozen: false

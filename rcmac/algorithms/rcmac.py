@@ -29,7 +29,12 @@ from rcmac.modules import (
     TwinQCritic,
 )
 from rcmac.objectives import RCMACLoss
-from rcmac.objectives.rcmac import COMPETITOR_MODES, RHO_ACTIONS, TARGET_OTHER_ACTIONS
+from rcmac.objectives.rcmac import (
+    ACTOR_OTHER_ACTIONS,
+    COMPETITOR_MODES,
+    RHO_ACTIONS,
+    TARGET_OTHER_ACTIONS,
+)
 
 
 @dataclass
@@ -46,6 +51,9 @@ class RCMACConfig(SoftLearnerConfig):
     # a'_-i in the critic's target: rho (the paper, eq. 12) or buffer (the others' actual next
     # joint action, as MASAC's target; the replay then stores it)
     target_other_action: str = "rho"
+    # where the actor's loss evaluates Q: at rho's draw it is conditioned on (eq. 15), or at
+    # the others' actual a_-i from the replay (docs/algorithm.md#actor-other-action)
+    actor_other_action: str = "rho"
 
     def __post_init__(self):
         super().__post_init__()
@@ -53,7 +61,8 @@ class RCMACConfig(SoftLearnerConfig):
             raise ValueError(f"prior_window={self.prior_window}: >= 1, or null for the minibatch")
         for key, allowed in (("rho_action", RHO_ACTIONS),
                              ("competitor_mode", COMPETITOR_MODES),
-                             ("target_other_action", TARGET_OTHER_ACTIONS)):
+                             ("target_other_action", TARGET_OTHER_ACTIONS),
+                             ("actor_other_action", ACTOR_OTHER_ACTIONS)):
             if getattr(self, key) not in allowed:
                 raise ValueError(f"{key}={getattr(self, key)!r}: one of {', '.join(allowed)}")
         if not self.prior_weight_decay >= 0:
@@ -83,6 +92,7 @@ class RCMAC(Algorithm):
             competitor_mode=cfg.competitor_mode, opponent_mask=spec.opponent_mask,
             prior_in_forward=cfg.prior_window is None, loss_function=cfg.loss_function,
             target_other_action=cfg.target_other_action,
+            actor_other_action=cfg.actor_other_action,
         ).to(device)
         # the buffer's next a'_-i for the target: the replay adds it (as for MASAC)
         self.needs_next_other_action = cfg.target_other_action == "buffer"

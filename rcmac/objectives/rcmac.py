@@ -36,6 +36,7 @@ RHO_ACTIONS = ("fresh", "buffer")
 COMPETITOR_MODES = ("paper", "adversarial")
 LOSS_FUNCTIONS = ("l2", "smooth_l1")
 TARGET_OTHER_ACTIONS = ("rho", "buffer")
+ACTOR_OTHER_ACTIONS = ("rho", "buffer")
 _REDUCTIONS = ("mean", "sum")
 
 
@@ -187,6 +188,13 @@ class RCMACLoss(LossModule):
             (the paper), or the others' actual next joint action ``("next", other_action)``
             (as MASAC's target; eq. 12 then has no :math:`\beta` term, nothing being drawn
             from rho). Default ``"rho"``.
+        actor_other_action ("rho" | "buffer"): where :math:`J_\pi` (eq. 15) evaluates Q: at
+            rho's draw :math:`\hat a_{-i}`, the one the actor is conditioned on (the paper), or
+            at the others' actual :math:`a_{-i}` from the replay, the actor still conditioned on
+            rho's (independent) draw. With ``"rho"`` the actor is scored as if the others
+            played the very action it was told of, which the played opponent never does; with
+            ``"buffer"`` it is scored against what the others actually did (as MASAC's actor).
+            :math:`J_\rho` is unchanged. Default ``"rho"``.
 
     Returns (``forward``): a TensorDict with ``loss_qvalue``, ``loss_actor``,
     ``loss_competitor``, ``loss_prior`` (if ``prior_in_forward``), ``loss_alpha`` (if alpha
@@ -302,6 +310,7 @@ class RCMACLoss(LossModule):
         prior_in_forward: bool = True,
         reduction: str = "mean",
         target_other_action: str = "rho",
+        actor_other_action: str = "rho",
     ) -> None:
         super().__init__()
         for name, value, allowed in (
@@ -309,6 +318,7 @@ class RCMACLoss(LossModule):
             ("competitor_mode", competitor_mode, COMPETITOR_MODES),
             ("loss_function", loss_function, LOSS_FUNCTIONS),
             ("target_other_action", target_other_action, TARGET_OTHER_ACTIONS),
+            ("actor_other_action", actor_other_action, ACTOR_OTHER_ACTIONS),
             ("reduction", reduction, _REDUCTIONS),
         ):
             if value not in allowed:
@@ -324,6 +334,7 @@ class RCMACLoss(LossModule):
         self.competitor_mode = competitor_mode
         self.loss_function = loss_function
         self.target_other_action = target_other_action
+        self.actor_other_action = actor_other_action
         self.reduction = reduction
         self.prior_in_forward = bool(prior_in_forward)
         self.delay_qvalue = bool(delay_qvalue)
@@ -596,7 +607,9 @@ class RCMACLoss(LossModule):
                 a_hat = self._rho(obs, noise["competitor"], detach=True).action  # â_-i ~ rho
         a_hat = a_hat.detach()  # J_pi does not move rho
         pi = self._pi(obs, a_hat, noise["actor"], detach=False)  # a_i = f_theta(eps; o_i, â_-i)
-        q = self._min_q(data["state"], pi.action, a_hat, detach=True)
+        # Q at â_-i (eq. 15), or at the others' actual a_-i (actor_other_action="buffer")
+        scored = a_hat if self.actor_other_action == "rho" else data["other_action"]
+        q = self._min_q(data["state"], pi.action, scored, detach=True)
         loss = self._reduce(self._alpha * pi.log_prob - q)  # eq. 15
         return loss, {"log_prob": pi.log_prob.detach()}
 
@@ -707,7 +720,7 @@ class RCMACLoss(LossModule):
         loss_q, meta_q = self._qvalue_loss(data, noise)
         # one draw â_-i = g_phi(eps; o_i) serves J_rho (with its graph) and J_pi (detached)
         rho = self._rho(data["observation"], noise["competitor"], detach=False)
-        if fused and self.rho_action == "fresh":
+        if fused and self.rho_action == "fresh" and self.actor_other_action == "rho":
             loss_actor, loss_comp, meta_actor, meta_comp = self._fused_actor_competitor_loss(
                 data, noise, rho)
         else:

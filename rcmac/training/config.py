@@ -62,16 +62,21 @@ class ImitateConfig:
     """A group's actor also imitates a scripted guide (docs/training.md#imitation): the guide
     labels every state the group meets in training with its own action, the replay keeps the
     label, and the actor's loss gets ``w * sum_d (a_d - a_guide_d)^2`` on its deterministic
-    action, with ``w`` falling linearly from ``weight`` to 0 at ``until`` (a share of the
-    budget); after that the group learns from its reward alone."""
+    action, with ``w`` falling linearly from ``weight`` to ``floor`` at ``until`` (a share of
+    the budget) and staying there: with ``floor`` 0 (the default) the group then learns from
+    its reward alone, with ``floor > 0`` the guide keeps pulling at the actor to the end."""
 
     policy: str = "intercept"
     weight: float = 1.0
     until: float = 0.5
+    floor: float = 0.0
 
     def __post_init__(self):
         if not (math.isfinite(self.weight) and self.weight >= 0):
             raise ValueError(f"weight={self.weight}: must be a finite number >= 0")
+        if not (math.isfinite(self.floor) and 0 <= self.floor <= self.weight):
+            raise ValueError(f"floor={self.floor}: must be a finite number in [0, weight="
+                             f"{self.weight}] (the weight falls from weight to floor)")
         if not 0 < self.until <= 1:
             raise ValueError(f"until={self.until}: a share of the budget in (0, 1]")
 

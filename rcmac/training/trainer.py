@@ -532,10 +532,11 @@ class Trainer:
             j.horizon_max = round(cfg.steps * max(0.0, 1.0 - used / cfg.until))
 
     def _schedule_imitation(self) -> None:
-        """Lower each imitation weight with the budget used (linear to 0 at ``until``)."""
+        """Lower each imitation weight with the budget used (linear to ``floor`` at ``until``)."""
         used = self.budget_used()
         for g, i in self._imitate.items():
-            self.algos[g].imitation_weight = i.weight * max(0.0, 1.0 - used / i.until)
+            fall = max(0.0, 1.0 - used / i.until)
+            self.algos[g].imitation_weight = i.floor + (i.weight - i.floor) * fall
 
     def budget_used(self) -> float:
         """The share of the training budget used so far (the largest over the budgets set)."""
