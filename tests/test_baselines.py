@@ -10,7 +10,7 @@ from tensordict import TensorDict
 from rcmac.algorithms import GroupSpec, build_algorithm
 from rcmac.checkpoint import load_checkpoint
 from rcmac.cli import run_training
-from rcmac.training.replay import NextOtherAction, group_transitions
+from rcmac.training.replay import NextOtherAction, NStepReturn, group_transitions
 from tests.test_training import compose_cfg
 
 GROUP = GroupSpec(group="hunters", n_agents=2, observation_dim=5, action_dim=3, state_dim=9,
@@ -212,3 +212,87 @@ def test_reward_scale_is_the_same_update_as_scaled_rewards(name):
     assert any(not torch.allclose(a[k], c[k]) for k in a if a[k].is_floating_point())
     with pytest.raises(ValueError, match="reward_scale"):
         build_algorithm({"name": name, "reward_scale": 0.0}, GROUP, "cpu")
+
+
+def _sequence(num_envs=2, T=10, done_at=(), seed=0):
+    """Consecutive transitions whose rewards, next observations and states are known."""
+    g = torch.Generator().manual_seed(seed)
+    td = group_transitions(collector_like_batch(num_envs, T, done_at=done_at), "hunters",
+                           flatten=False)
+    td.set(("next", "hunters", "reward"), torch.randn(num_envs, T, 1, 1, generator=g))
+    step = torch.arange(T, dtype=torch.float32).expand(num_envs, T)
+    td.set(("next", "state"), step[..., None].expand(num_envs, T, 4) + 0)
+    td.set(("next", "hunters", "terminated"), td["next", "done"][..., None] + 0 > 0)
+    return td
+
+
+def _n_step_by_hand(td, n, gamma):
+    """Reward sums and the step whose "next" each transition takes, game by game."""
+    r = td["next", "hunters", "reward"][..., 0, 0]
+    done = td["next", "done"][..., 0]
+    sums = torch.zeros(r.shape[0], r.shape[1] - n + 1)
+    last = torch.zeros_like(sums)
+    for e in range(r.shape[0]):
+        for t in range(r.shape[1] - n + 1):
+            total = 0.0
+            for k in range(n):
+                total += gamma ** k * float(r[e, t + k])
+                if bool(done[e, t + k]) or k == n - 1:
+                    last[e, t] = t + k
+                    break
+            sums[e, t] = total
+    return sums, last
+
+
+@pytest.mark.parametrize("n", [1, 3, 5])
+def test_n_step_returns_sum_the_rewards_up_to_a_games_end(n):
+    gamma = 0.9
+    whole = _sequence(T=12, done_at=[(0, 4), (1, 9)])
+    sums, last = _n_step_by_hand(whole, n, gamma)
+    # in batches of 4 steps, the held steps crossing over: the same transitions as in one go
+    nstep = NStepReturn("hunters", n, gamma)
+    got = torch.cat([nstep(whole[:, i:i + 4]) for i in range(0, 12, 4)], dim=1)
+    assert got.shape == (2, 12 - n + 1)
+    torch.testing.assert_close(got["next", "hunters", "reward"][..., 0, 0], sums)
+    torch.testing.assert_close(got["next", "state"][..., 0], last)  # s' of t+n-1 or the end
+    ended = got["next", "hunters", "terminated"][..., 0, 0]
+    # terminal exactly where the game ended within the n steps
+    assert torch.equal(ended, whole["next", "done"][..., 0].gather(1, last.long()))
+    assert bool(ended.any()) and not bool(ended.all())
+    torch.testing.assert_close(got["hunters", "action"],
+                               whole["hunters", "action"][:, :12 - n + 1])
+    state = nstep.state_dict()  # the held steps survive a checkpoint
+    again = NStepReturn("hunters", n, gamma)
+    again.load_state_dict(state)
+    assert (state is None) == (n == 1) and (n == 1 or again.state_dict().shape[1] == n - 1)
+
+
+@pytest.mark.parametrize("name", ["rcmac", "masac", "maddpg"])
+def test_n_step_learners_bootstrap_gamma_to_the_n(name):
+    algo = build_algorithm({"name": name, "num_cells": [8], "gamma": 0.9, "n_step": 3},
+                           GROUP, "cpu")
+    loss = algo.loss
+    gamma = loss.gamma if name == "rcmac" else loss.value_estimator.gamma
+    assert float(gamma) == pytest.approx(0.9 ** 3)
+    with pytest.raises(ValueError, match="n_step"):
+        build_algorithm({"name": name, "n_step": 0}, GROUP, "cpu")
+
+
+def test_a_training_run_stores_n_step_transitions_and_checkpoints_the_held_steps(tmp_path):
+    from rcmac.checkpoint import load_checkpoint
+    from rcmac.training.trainer import Trainer
+    from tests.test_training import compose_cfg
+
+    cfg = compose_cfg(tmp_path, "agent@algo.evader=masac", "algo.hunters.n_step=3",
+                      "algo.evader.n_step=4")
+    trainer = Trainer(cfg)
+    trainer.train()
+    envs, frames = cfg.env.num_envs, trainer.counters["frames"]
+    # the hunters' (RCMAC, the target on rho) hold back 2 steps per game, MASAC's evader
+    # 3 more and 1 for its next action
+    assert len(trainer.buffers["hunters"]) == frames - 2 * envs
+    assert len(trainer.buffers["evader"]) == frames - 4 * envs
+    assert trainer.algos["evader"].loss.value_estimator.gamma == pytest.approx(
+        cfg.algo.evader.gamma ** 4)
+    held = load_checkpoint(tmp_path / "checkpoints" / "final.pt")["n_steps"]
+    assert held["hunters"].shape[1] == 2 and held["evader"].shape[1] == 3

@@ -3,6 +3,7 @@ back a buffer that samples and writes exactly as the one saved (docs/reliability
 
 import shutil
 
+import pytest
 import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDict
@@ -57,10 +58,12 @@ def test_buffer_state_keeps_the_fill_and_continues_identically(tmp_path):
     assert torch.equal(again.storage[:]["state"], ring.storage[:]["state"])
 
 
-def test_checkpoint_size_follows_the_fill_and_resume_is_identical(tmp_path):
+@pytest.mark.parametrize("n_step", [[], ["algo.hunters.n_step=3", "agent@algo.evader=masac",
+                                           "algo.evader.n_step=2"]], ids=["1-step", "n-step"])
+def test_checkpoint_size_follows_the_fill_and_resume_is_identical(tmp_path, n_step):
     args = ["train.buffer_size=100000", "train.episodes=100000", "train.max_frames=192",
             "train.checkpoint_every_batches=6", "train.checkpoint_every_min=null",
-            "train.num_threads=1", "env.game.max_steps=20"]
+            "train.num_threads=1", "env.game.max_steps=20", *n_step]
     whole = tmp_path / "whole"
     Trainer(compose_cfg(whole, *args)).train()
     ckpt = whole / "checkpoints" / "ckpt_00000006.pt"

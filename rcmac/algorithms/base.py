@@ -221,12 +221,17 @@ class LearnerConfig:
     # +-100 outcomes and a Huber loss, a scale that keeps most TD errors under 1 makes the
     # critic learn the mean of its target rather than a median that ignores rare captures
     reward_scale: float = 1.0
+    # n-step returns (docs/training.md#n-step): the replay's transitions sum n rewards and the
+    # critic bootstraps gamma^n ahead, so a capture reaches the values n steps back per update
+    n_step: int = 1
     frozen: bool = False
 
     def __post_init__(self):
         check_learner_config(self)
         if not self.reward_scale > 0:
             raise ValueError(f"reward_scale={self.reward_scale}: must be > 0")
+        if not (isinstance(self.n_step, int) and self.n_step >= 1):
+            raise ValueError(f"n_step={self.n_step}: must be an integer >= 1")
         if self.loss_function not in ("l2", "smooth_l1"):
             raise ValueError(f"loss_function={self.loss_function!r}: one of l2, smooth_l1")
 

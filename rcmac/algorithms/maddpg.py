@@ -65,7 +65,7 @@ class MADDPG(Algorithm):
         self.loss = DDPGLoss(actor, critic_module(spec, net, device), delay_actor=True,
                              delay_value=True, loss_function=cfg.loss_function)
         set_group_keys(self.loss, g)
-        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
+        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma ** cfg.n_step)
         self.loss.to(device)
         self.target_updater = FusedSoftUpdate(self.loss, tau=cfg.tau)
         self.policy = NoisyPolicy(mu, observation_key=(g, "observation"),

@@ -65,7 +65,7 @@ class MASAC(Algorithm):
                             target_entropy=target_entropy, delay_qvalue=True,
                             loss_function=cfg.loss_function)
         set_group_keys(self.loss, g, action=(g, "action"))
-        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
+        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma ** cfg.n_step)
         _ = self.loss.target_entropy  # SACLoss makes this buffer lazily: make it now, so that
         # a fresh instance loads a checkpoint's state_dict (rcmac-eval, resume)
         self.loss.to(device)

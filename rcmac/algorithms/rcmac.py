@@ -86,7 +86,8 @@ class RCMAC(Algorithm):
         prior = CompetitorPrior(o, oa, n, **net).to(device)
         critic = TwinQCritic(spec.state_dim, a, oa, n, **net).to(device)
         self.loss = RCMACLoss(
-            actor, competitor, prior, critic, group=spec.group, gamma=cfg.gamma, beta=cfg.beta,
+            actor, competitor, prior, critic, group=spec.group,
+            gamma=cfg.gamma ** cfg.n_step, beta=cfg.beta,  # n-step: the bootstrap's gamma^n
             alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
             target_entropy=cfg.target_entropy, rho_action=cfg.rho_action,
             competitor_mode=cfg.competitor_mode, opponent_mask=spec.opponent_mask,

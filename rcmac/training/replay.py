@@ -5,7 +5,8 @@ action ``a_-i`` (``other_action``, laid out as in :mod:`rcmac.modules.joint`), a
 extra keys the group's policy wrote (RCMAC's predicted ``â_-i``), the global state,
 and under ``"next"`` the reward, ``done``, ``terminated``, ``o'_i`` and ``s'``.
 :class:`NextOtherAction` adds the others' actual next joint action ``a'_-i`` for the
-learners whose critic targets need it (MASAC).
+learners whose critic targets need it (MASAC); :class:`NStepReturn` makes the transitions
+n-step ones for learners with ``n_step > 1``.
 """
 
 from __future__ import annotations
@@ -82,9 +83,10 @@ class NextOtherAction:
     def load_state_dict(self, held: TensorDict | None) -> None:
         self._held = None if held is None else held.clone()
 
-    def __call__(self, td: TensorDict) -> TensorDict:
+    def __call__(self, td: TensorDict, flatten: bool = True) -> TensorDict:
         """``td``: ``[num_envs, T]`` transitions from :func:`group_transitions` (``flatten=False``);
-        returns them flattened with the next actions, the last step held for the next call."""
+        returns them flattened (``flatten=False``: ``[num_envs, T]``) with the next actions,
+        the last step held for the next call."""
         g = self.group
         other = td.get((g, "other_action"))
         if self._held is not None:
@@ -94,7 +96,73 @@ class NextOtherAction:
         ended = td.get(("next", "done")).reshape(*td.batch_size, 1, 1)
         td.set(("next", g, "other_action"), torch.where(ended, other, nxt))
         self._held = td[:, -1:].exclude(("next", g, "other_action"))
-        return td[:, :-1].reshape(-1)
+        return td[:, :-1].reshape(-1) if flatten else td[:, :-1]
+
+
+class NStepReturn:
+    """Makes each transition an ``n``-step one (docs/training.md#n-step): the reward becomes
+    ``sum_{k<n} gamma^k r_{t+k}`` and ``"next"`` (observation, state, done, terminated and,
+    where present, the others' next action) that of step ``t+n-1``; a game that ends
+    before ``n`` steps stops the sum at its last step and takes that step's ``"next"``.
+    Every game end is terminal (docs/game.md#outcomes), so a transition that bootstraps has
+    exactly ``n`` steps and its learner discounts the bootstrap by ``gamma^n``.
+
+    As :class:`NextOtherAction`, each call holds back the batch's last ``n - 1`` steps, whose
+    sums need the next batch's rewards, and returns them with the next call: the replay gets
+    every transition, ``n - 1`` steps late. The intermediate steps' entropy (and RCMAC's
+    log-ratio) terms are left out of the sum, as n-step SAC implementations do.
+    """
+
+    def __init__(self, group: str, n: int, gamma: float):
+        if n < 1:
+            raise ValueError(f"n_step={n}: must be >= 1")
+        self.group, self.n, self.gamma = group, int(n), float(gamma)
+        self._held: TensorDict | None = None
+
+    def state_dict(self) -> TensorDict | None:
+        """The steps held back for the next call (part of a checkpoint)."""
+        return None if self._held is None else self._held.clone()
+
+    def load_state_dict(self, held: TensorDict | None) -> None:
+        self._held = None if held is None else held.clone()
+
+    def __call__(self, td: TensorDict) -> TensorDict:
+        """``td``: ``[num_envs, T]`` consecutive transitions; returns ``[num_envs, M]`` n-step
+        ones (``M = T`` once ``n - 1`` steps are held)."""
+        if self._held is not None:
+            td = torch.cat([self._held, td], dim=1)
+        length, n = td.shape[1], self.n
+        m = max(length - n + 1, 0)
+        self._held = td[:, m:].clone() if n > 1 else None
+        out = td[:, :m].clone()
+        if n == 1 or m == 0:
+            return out
+        g = self.group
+        reward = td.get(("next", g, "reward"))
+        done = td.get(("next", "done"))  # [E, L, 1]: the game ended at this step
+        nxt = td.get("next")
+        total = torch.zeros_like(reward[:, :m])
+        alive = torch.ones_like(done[:, :m])
+        chosen = torch.zeros_like(done[:, :m])
+        last = out.get("next")
+        for k in range(n):
+            r_k, d_k = reward[:, k:k + m], done[:, k:k + m]
+            total = total + torch.where(_expand(alive, r_k), self.gamma ** k * r_k,
+                                        torch.zeros_like(r_k))
+            pick = ~chosen & (d_k | (k == n - 1))  # this step's "next" is the transition's
+            last = last.apply(lambda a, b, p=pick: torch.where(_expand(p, a), b, a),
+                              nxt[:, k:k + m])
+            chosen = chosen | pick
+            alive = alive & ~d_k
+        last.set((g, "reward"), total)
+        out.set("next", last)
+        return out
+
+
+def _expand(mask: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    """``mask`` ``[E, M, 1]`` broadcast to ``like`` ``[E, M, ...]``."""
+    mask = mask.reshape(*mask.shape[:2], *([1] * (like.dim() - 2)))
+    return mask.expand_as(like)
 
 
 def sample_newest(buffer: TensorDictReplayBuffer, window: int, n: int) -> TensorDictBase:

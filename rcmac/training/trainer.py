@@ -46,6 +46,7 @@ from rcmac.training.logging import MetricsLogger
 from rcmac.training.opponents import OpponentPool, guide_label, jump_start
 from rcmac.training.replay import (
     NextOtherAction,
+    NStepReturn,
     buffer_state,
     group_transitions,
     load_buffer_state,
@@ -177,6 +178,9 @@ class Trainer:
         }
         self.next_actions = {g: NextOtherAction(g) for g in self.learning
                              if self.algos[g].needs_next_other_action}
+        n_step = {g: getattr(self.algos[g].cfg, "n_step", 1) for g in self.learning}
+        self.n_steps = {g: NStepReturn(g, n_step[g], self.algos[g].cfg.gamma)
+                        for g in self.learning if n_step[g] > 1}
         self.tracker = EpisodeTracker(self.env.num_envs, self.device)
         self.counters = {"frames": 0, "batches": 0, "updates": 0, "episodes": 0}
         self.elapsed = 0.0
@@ -217,6 +221,10 @@ class Trainer:
                if self.opponents is not None else {}),
             **({"jump_start": (self._jump_state, self._load_jump_state)}
                if self.jump_starts else {}),
+            **({"n_steps": (lambda: {g: h.state_dict() for g, h in self.n_steps.items()},
+                            lambda s: [h.load_state_dict(_to(s[g], self.device))
+                                       for g, h in self.n_steps.items()])}
+               if self.n_steps else {}),
         }
 
     def state(self) -> dict[str, Any]:
@@ -500,7 +508,9 @@ class Trainer:
             self.logger.log_episodes([
                 {**asdict(e), "frames": self.counters["frames"]} for e in episodes])
         for g in self.learning:
-            self.buffers[g].extend(self._transitions(batch, g))
+            stored = self._transitions(batch, g)
+            if stored.shape[0]:  # (n-step returns hold the first batches' steps back)
+                self.buffers[g].extend(stored)
             for k, v in self.algos[g].after_collection(self.buffers[g]).items():
                 self._losses.setdefault(f"{g}/{k}", []).append(torch.as_tensor(v))
         if all(len(self.buffers[g]) >= c.train.warmup_frames for g in self.learning):
@@ -603,9 +613,12 @@ class Trainer:
 
     def _transitions(self, batch, g: str):
         extra = self.algos[g].extra_keys + (("guide_action",) if g in self._imitate else ())
+        td = group_transitions(batch, g, extra, flatten=False)
         if g in self.next_actions:
-            return self.next_actions[g](group_transitions(batch, g, extra, flatten=False))
-        return group_transitions(batch, g, extra)
+            td = self.next_actions[g](td, flatten=False)
+        if g in self.n_steps:
+            td = self.n_steps[g](td)
+        return td.reshape(-1)
 
     def _log_row(self, recent, losses) -> dict[str, Any]:
         s = summarize(recent) if recent else {}
