@@ -457,3 +457,16 @@ def test_actor_scored_at_the_others_actual_action():
                for p in loss.competitor_network_params.values(True, True))
     with pytest.raises(ValueError, match="actor_other_action"):
         make_loss(actor_other_action="nope")
+
+
+def test_an_unconditioned_actor_ignores_what_it_is_told_of_the_others():
+    """``actor_conditioned=False`` (an ablation): pi's output is the same whatever â_-i."""
+    torch.manual_seed(0)
+    actor = ConditionalActor(OBS, ACT, OTHER, N, conditioned=False, num_cells=(16,))
+    obs = torch.randn(B, N, OBS)
+    a, b = actor(obs, torch.rand(B, N, OTHER)), actor(obs, -torch.rand(B, N, OTHER))
+    for x, y in zip(a, b, strict=True):
+        torch.testing.assert_close(x, y)
+    actor.conditioned = True
+    assert not torch.allclose(actor(obs, torch.ones(B, N, OTHER))[0],
+                              actor(obs, -torch.ones(B, N, OTHER))[0])

@@ -54,6 +54,8 @@ class RCMACConfig(SoftLearnerConfig):
     # where the actor's loss evaluates Q: at rho's draw it is conditioned on (eq. 15), or at
     # the others' actual a_-i from the replay (docs/algorithm.md#actor-other-action)
     actor_other_action: str = "rho"
+    # false: the actor gets zeros in place of rho's draw (an ablation of the conditioning)
+    actor_conditioned: bool = True
 
     def __post_init__(self):
         super().__post_init__()
@@ -81,7 +83,7 @@ class RCMAC(Algorithm):
         super().__init__(spec, cfg, device)
         net = network_kwargs(cfg)
         o, a, oa, n = spec.observation_dim, spec.action_dim, spec.other_action_dim, spec.n_agents
-        actor = ConditionalActor(o, a, oa, n, **net).to(device)
+        actor = ConditionalActor(o, a, oa, n, conditioned=cfg.actor_conditioned, **net).to(device)
         competitor = CompetitorModel(o, oa, n, **net).to(device)
         prior = CompetitorPrior(o, oa, n, **net).to(device)
         critic = TwinQCritic(spec.state_dim, a, oa, n, **net).to(device)

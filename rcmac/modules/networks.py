@@ -106,18 +106,23 @@ class ConditionalActor(TanhGaussianMLP):
         action_dim: agent i's action size.
         other_action_dim: size of ``a_-i`` (``(N - 1) * action_dim`` in a game of N agents).
         n_agents: agents in the group.
+        conditioned: ``False`` feeds zeros in place of ``a_-i`` (an ablation: the same
+            network and losses, an actor that cannot use what it is told of the others).
         **kwargs: see :class:`TanhGaussianMLP`.
     """
 
     def __init__(self, observation_dim: int, action_dim: int, other_action_dim: int,
-                 n_agents: int, **kwargs):
+                 n_agents: int, conditioned: bool = True, **kwargs):
         super().__init__(observation_dim + other_action_dim, action_dim, n_agents, **kwargs)
         self.observation_dim = int(observation_dim)
         self.action_dim = int(action_dim)
         self.other_action_dim = int(other_action_dim)
+        self.conditioned = bool(conditioned)
 
     def forward(self, observation: Tensor, other_action: Tensor, *,
                 weights=None) -> tuple[Tensor, Tensor]:
+        if not self.conditioned:
+            other_action = torch.zeros_like(other_action)
         return super().forward(observation, other_action, weights=weights)
 
 
