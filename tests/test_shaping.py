@@ -150,3 +150,19 @@ def test_the_recipe_composes_with_a_scripted_opponent(tmp_path):
     assert algos["evader"].name == "scripted" and not algos["evader"].learns
     hunters = algos["hunters"].cfg
     assert (hunters.reward_scale, hunters.alpha_init, hunters.loss_function) == (0.05, 0.01, "l2")
+
+
+def test_make_trains_composition_guides_the_hunters_to_the_end(tmp_path):
+    """``make train``'s presets: the hunters imitate the intercept with a floor of 2, the
+    evader learns from its reward alone."""
+    from rcmac.api import compose
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose(["+preset=[make_train,hunt,guided]", "algo=rcmac_hunt",
+                   f"run_dir={tmp_path}", "env.num_envs=4", "train.max_frames=1000"])
+    trainer = Trainer(cfg)
+    assert set(trainer._imitate) == {"hunters"}
+    trainer.counters["frames"] = 1000  # the end of the budget: the floor
+    trainer._schedule_imitation()
+    assert trainer.algos["hunters"].imitation_weight == 2.0
+    assert trainer.algos["hunters"].cfg.target_other_action == "buffer"
