@@ -152,9 +152,10 @@ def test_the_recipe_composes_with_a_scripted_opponent(tmp_path):
     assert (hunters.reward_scale, hunters.alpha_init, hunters.loss_function) == (0.05, 0.01, "l2")
 
 
-def test_make_trains_composition_guides_the_hunters_to_the_end(tmp_path):
-    """``make train``'s presets: the hunters imitate the intercept with a floor of 2, the
-    evader learns from its reward alone."""
+def test_the_guided_preset_guides_the_hunters_to_the_end(tmp_path):
+    """``+preset=guided`` with ``make train``'s: the hunters imitate the intercept with a floor
+    of 2, the evader learns from its reward alone; ``rcmac_hunt`` scores both actors and
+    bootstraps both critics at the others' actual actions."""
     from rcmac.api import compose
     from rcmac.training.trainer import Trainer
 
@@ -165,4 +166,6 @@ def test_make_trains_composition_guides_the_hunters_to_the_end(tmp_path):
     trainer.counters["frames"] = 1000  # the end of the budget: the floor
     trainer._schedule_imitation()
     assert trainer.algos["hunters"].imitation_weight == 2.0
-    assert trainer.algos["hunters"].cfg.target_other_action == "buffer"
+    for g in ("hunters", "evader"):
+        assert trainer.algos[g].cfg.target_other_action == "buffer"
+        assert trainer.algos[g].cfg.actor_other_action == "buffer"
