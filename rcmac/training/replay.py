@@ -59,7 +59,21 @@ def group_transitions(batch: TensorDictBase, group: str, extra_keys: tuple[str, 
     return td.reshape(-1) if flatten else td
 
 
-class NextOtherAction:
+class _HeldSteps:
+    """A transform over consecutive collector batches that holds the last steps of each batch
+    back for the next call; the held steps are part of a checkpoint."""
+
+    _held: TensorDict | None
+
+    def state_dict(self) -> TensorDict | None:
+        """The steps held back for the next call."""
+        return None if self._held is None else self._held.clone()
+
+    def load_state_dict(self, held: TensorDict | None) -> None:
+        self._held = None if held is None else held.clone()
+
+
+class NextOtherAction(_HeldSteps):
     """Adds ``("next", group, "other_action")``, the others' actual ``a'_-i``, to transitions.
 
     The collector's batches are ``[num_envs, T]`` runs of consecutive steps, each game's next
@@ -75,13 +89,6 @@ class NextOtherAction:
     def __init__(self, group: str):
         self.group = group
         self._held: TensorDict | None = None
-
-    def state_dict(self) -> TensorDict | None:
-        """The step held back for the next call (part of a checkpoint)."""
-        return None if self._held is None else self._held.clone()
-
-    def load_state_dict(self, held: TensorDict | None) -> None:
-        self._held = None if held is None else held.clone()
 
     def __call__(self, td: TensorDict, flatten: bool = True) -> TensorDict:
         """``td``: ``[num_envs, T]`` transitions from :func:`group_transitions` (``flatten=False``);
@@ -99,7 +106,7 @@ class NextOtherAction:
         return td[:, :-1].reshape(-1) if flatten else td[:, :-1]
 
 
-class NStepReturn:
+class NStepReturn(_HeldSteps):
     """Makes each transition an ``n``-step one (docs/training.md#n-step): the reward becomes
     ``sum_{k<n} gamma^k r_{t+k}`` and ``"next"`` (observation, state, done, terminated and,
     where present, the others' next action) that of step ``t+n-1``; a game that ends
@@ -118,13 +125,6 @@ class NStepReturn:
             raise ValueError(f"n_step={n}: must be >= 1")
         self.group, self.n, self.gamma = group, int(n), float(gamma)
         self._held: TensorDict | None = None
-
-    def state_dict(self) -> TensorDict | None:
-        """The steps held back for the next call (part of a checkpoint)."""
-        return None if self._held is None else self._held.clone()
-
-    def load_state_dict(self, held: TensorDict | None) -> None:
-        self._held = None if held is None else held.clone()
 
     def __call__(self, td: TensorDict) -> TensorDict:
         """``td``: ``[num_envs, T]`` consecutive transitions; returns ``[num_envs, M]`` n-step

@@ -212,20 +212,20 @@ class Trainer:
             "optimizers": (lambda: {g: a.optimizer_state() for g, a in algos.items()},
                            lambda s: [a.load_optimizer_state(s[g]) for g, a in algos.items()]),
             "buffers": (self._buffers_state, self._load_buffers),
-            "next_actions": (lambda: {g: lag.state_dict() for g, lag in self.next_actions.items()},
-                             lambda s: [lag.load_state_dict(_to(s[g], self.device))
-                                        for g, lag in self.next_actions.items()]),
+            "next_actions": self._held_steps_part(self.next_actions),
             "tracker": (self.tracker.state_dict, self.tracker.load_state_dict),
             "progress": (self._progress_state, self._load_progress),
             **({"opponents": (self.opponents.state_dict, self.opponents.load_state_dict)}
                if self.opponents is not None else {}),
             **({"jump_start": (self._jump_state, self._load_jump_state)}
                if self.jump_starts else {}),
-            **({"n_steps": (lambda: {g: h.state_dict() for g, h in self.n_steps.items()},
-                            lambda s: [h.load_state_dict(_to(s[g], self.device))
-                                       for g, h in self.n_steps.items()])}
-               if self.n_steps else {}),
+            **({"n_steps": self._held_steps_part(self.n_steps)} if self.n_steps else {}),
         }
+
+    def _held_steps_part(self, holders: dict) -> tuple:
+        """``(state_dict, load_state_dict)`` of each group's held-back steps (replay.py)."""
+        return (lambda: {g: h.state_dict() for g, h in holders.items()},
+                lambda s: [h.load_state_dict(_to(s[g], self.device)) for g, h in holders.items()])
 
     def state(self) -> dict[str, Any]:
         """Everything needed to continue this run exactly (see the module docstring)."""
