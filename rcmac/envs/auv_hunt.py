@@ -42,6 +42,8 @@ from rcmac.envs.rules import (
     step_geometry,
 )
 from rcmac.envs.scenarios import Scenario, get_scenario
+from rcmac.envs.shield import shield_actions
+from rcmac.envs.steering import VehicleLimits
 
 _GAME_FIELDS = {f.name for f in dataclasses.fields(GameParams)}
 _SCENARIO_FIELDS = {f.name for f in dataclasses.fields(Scenario)} - {"name", "n_hunters"}
@@ -86,7 +88,8 @@ class AUVHuntEnv(EnvBase):
         ``(G, "terminated")``; root ``"state"``, ``"done"``, ``"terminated"``,
         ``"truncated"``, and the info keys ``"outcome"`` (:class:`Outcome` codes),
         ``"nearest_distance"``, ``"capture_centroid"``, ``"capture_ring"``,
-        ``"capture_contact"``, ``"step_count"``.
+        ``"capture_contact"``, ``"shielded"`` (the separation shield changed some hunter's
+        action this step, ``game.shield_radius``), ``"step_count"``.
     """
 
     _supports_set_state = True
@@ -155,6 +158,7 @@ class AUVHuntEnv(EnvBase):
                 raise ValueError(f"scenario {scen.name}: {name} {p.tolist()} lies outside the box "
                                  f"{list(game.box)}")
         self._pairs = hunter_pairs(nh, dev)
+        self._hunter_limits = VehicleLimits.from_game(game, scen.hunter_v_max)
         self._observer = Observer(
             nh, box=self._box, target=tuple(game.target), v_max=self._v_max,
             w_max=game.w_max, r_max=game.dpsi_max / game.dt, max_steps=game.max_steps,
@@ -203,7 +207,7 @@ class AUVHuntEnv(EnvBase):
             state=Unbounded((B, state_dim(nh, per, self.game.state_relative)), device=dev),
             outcome=Categorical(len(Outcome), (B, 1), dtype=torch.long, device=dev),
             nearest_distance=Unbounded((B, 1), device=dev),
-            capture_centroid=flag(), capture_ring=flag(), capture_contact=flag(),
+            capture_centroid=flag(), capture_ring=flag(), capture_contact=flag(), shielded=flag(),
             step_count=Bounded(0, self.game.max_steps, (B, 1), dtype=torch.long, device=dev),
             shape=(B,), device=dev,
         )
@@ -342,20 +346,20 @@ class AUVHuntEnv(EnvBase):
         nearest = distance(self._eta[:3, :nh], self._eta[:3, nh:]).amin(0)
         return self._make_output(
             outcome=torch.zeros(B, dtype=torch.long, device=self.device),
-            flags=(zeros, zeros, zeros), nearest=nearest, rewards=None,
+            flags=(zeros, zeros, zeros), nearest=nearest, rewards=None, shielded=zeros,
         )
 
     # ------------------------------------------------------------------- step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         actions = [tensordict.get((g, "action")) for g in GROUPS]
-        eta, steps, outcome, flags, nearest, rewards, obs, finite = self._advance(
+        eta, steps, outcome, flags, nearest, rewards, obs, finite, shielded = self._advance(
             self._eta, self._steps, actions[0], actions[1]
         )
         if not finite:  # one check for both groups; the state is left untouched
             self._raise_non_finite(actions)
         self._eta, self._steps = eta, steps
         return self._make_output(outcome=outcome, flags=flags, nearest=nearest, rewards=rewards,
-                                 obs=obs)
+                                 obs=obs, shielded=shielded)
 
     @staticmethod
     def _raise_non_finite(actions) -> None:
@@ -371,6 +375,11 @@ class AUVHuntEnv(EnvBase):
     def _advance_eager(self, eta_prev, steps, hunter_action, evader_action):
         """One step of every game as pure tensor ops (compiled when ``compile_step=True``)."""
         game, nh = self.game, self.n_hunters
+        hunter_action, shielded = shield_actions(
+            eta_prev[:, :nh].permute(2, 1, 0), hunter_action.to(eta_prev.dtype),
+            self._hunter_limits, radius=game.shield_radius, lookahead=game.shield_lookahead,
+            gain=game.shield_gain,
+        )
         action = torch.cat((hunter_action, evader_action), dim=1).to(eta_prev.dtype)
         action = action.permute(2, 1, 0)  # [3, n, B] physics layout
         eta = kinematics_step(
@@ -398,9 +407,10 @@ class AUVHuntEnv(EnvBase):
         obs = self._observer(eta, steps)
         finite = torch.isfinite(action).all()
         return eta, steps, outcome, (centroid_ok, ring_ok, contact_ok), geo.dist.amin(0), \
-            rewards, obs, finite
+            rewards, obs, finite, shielded.any(-1)
 
-    def _make_output(self, *, outcome, flags, nearest, rewards, obs=None) -> TensorDict:
+    def _make_output(self, *, outcome, flags, nearest, rewards, shielded,
+                     obs=None) -> TensorDict:
         B, nh, dev = self.num_envs, self.n_hunters, self.device
         obs_h, obs_e, state = self._observer(self._eta, self._steps) if obs is None else obs
         eta = self._eta.permute(2, 1, 0)  # [B, n, 7]
@@ -424,6 +434,7 @@ class AUVHuntEnv(EnvBase):
                 "capture_centroid": flags[0].unsqueeze(-1),
                 "capture_ring": flags[1].unsqueeze(-1),
                 "capture_contact": flags[2].unsqueeze(-1),
+                "shielded": shielded.unsqueeze(-1),
                 "step_count": self._steps.unsqueeze(-1),
                 "done": terminated,
                 "terminated": terminated,

@@ -69,6 +69,11 @@ class GameParams:
         state_relative: the global state (the centralised critics' input) also holds each
             hunter's features of the evader as its observation has them (relative bearing,
             distance, with the options above their velocity and near field).
+        shield_radius: the hunters' separation shield (docs/game.md#shield): a hunter whose
+            action would bring it nearer than this (m) to another hunter within
+            ``shield_lookahead`` s is steered apart before it moves; 0 = off (the paper).
+        shield_lookahead: how far ahead (s) the shield looks for a pair's closest approach.
+        shield_gain: the strength of its push against the hunter's own intended direction.
     """
 
     box: tuple[float, float, float] = (500.0, 500.0, 200.0)
@@ -90,6 +95,9 @@ class GameParams:
     near_field_vector: bool = False
     body_frame: bool = False
     state_relative: bool = False
+    shield_radius: float = 0.0
+    shield_lookahead: float = 2.0
+    shield_gain: float = 1.0
 
     def __post_init__(self) -> None:
         self.box = tuple(float(b) for b in self.box)
@@ -110,6 +118,10 @@ class GameParams:
                             "is scaled by it")
         if self.collision_radius < 0:
             problems.append(f"collision_radius={self.collision_radius}: must be >= 0")
+        for name in ("shield_radius", "shield_lookahead", "shield_gain"):
+            if getattr(self, name) < 0:
+                problems.append(f"{name}={getattr(self, name)}: must be >= 0 "
+                                "(shield_radius=0 turns the shield off)")
         if int(self.max_steps) < 1:
             problems.append(f"max_steps={self.max_steps}: must be >= 1")
         if self.capture_rule not in ("paper", "contact"):

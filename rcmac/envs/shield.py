@@ -1,0 +1,81 @@
+"""The hunters' separation shield: an on-board collision-avoidance layer (docs/game.md#shield).
+
+Two hunters closer than the collision radius (1 m) end the game, and a team closing on one
+evader converges on itself: in scenarios B and C learned hunters lose most games that way.
+With ``env.game.shield_radius`` > 0 the environment passes every hunter's action through
+:func:`shield_actions` before the vehicle model moves it, as an AUV's own obstacle avoidance
+would: where the action keeps the hunter clear of the others it is left as it is; where the
+hunters' intended velocities bring a pair closer than ``shield_radius`` within
+``shield_lookahead`` seconds, the hunter is steered along its intended direction plus the
+separation push of :func:`separation_push`, at its intended speed. The scripted hunters fly
+with the same push (:class:`rcmac.policies.scripted.HunterPolicy`).
+
+Pure tensor functions in the ``[..., n, 7]`` layout of the TensorDicts.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from rcmac.envs.physics import kinematics_step
+from rcmac.envs.steering import VehicleLimits, steer_towards, velocity_of
+
+_EPS = 1e-9
+
+
+def separation_push(pos: torch.Tensor, vel: torch.Tensor | None, radius: float,
+                    lookahead: float = 0.0) -> torch.Tensor:
+    """``[..., n, 3]`` the push that keeps each of ``n`` vehicles apart from the others.
+
+    With ``m_ij`` the separation vector ``p_i - p_j`` of a pair at its closest approach within
+    the next ``lookahead`` seconds at velocities ``vel`` (the current separation when
+    ``lookahead`` is 0 or ``vel`` None), vehicle i is pushed by
+    ``sum_j max(0, radius / |m_ij| - 1) * unit(m_ij)``: 1 at ``|m_ij| = radius / 2``,
+    stronger closer, nothing beyond ``radius``.
+    """
+    diff = pos.unsqueeze(-2) - pos.unsqueeze(-3)  # [..., i, j, 3] = p_i - p_j
+    if lookahead > 0 and vel is not None:
+        dv = vel.unsqueeze(-2) - vel.unsqueeze(-3)
+        vv = (dv * dv).sum(-1, keepdim=True).clamp_min(_EPS)
+        tau = (-(diff * dv).sum(-1, keepdim=True) / vv).clamp(0.0, lookahead)
+        diff = diff + dv * tau
+    dist = torch.linalg.vector_norm(diff, dim=-1, keepdim=True)
+    n = pos.shape[-2]
+    others = ~torch.eye(n, dtype=torch.bool, device=pos.device).unsqueeze(-1)
+    weight = torch.clamp_min(radius / dist.clamp_min(_EPS) - 1.0, 0.0) * others
+    return (weight * diff / dist.clamp_min(_EPS)).sum(-2)
+
+
+def shield_actions(eta: torch.Tensor, action: torch.Tensor, limits: VehicleLimits, *,
+                   radius: float, lookahead: float = 2.0, gain: float = 1.0
+                   ) -> tuple[torch.Tensor, torch.Tensor]:
+    """The hunters' actions with the separation shield, and where it acted.
+
+    Args:
+        eta: ``[..., n, 7]`` the hunters' states before the step.
+        action: ``[..., n, 3]`` their actions ``(du, dw, dpsi)`` in ``[-1, 1]``.
+        limits: the hunters' :class:`VehicleLimits`.
+        radius: pairs whose closest approach (at the velocities the actions lead to, within
+            ``lookahead`` s) is nearer than this (m) are pushed apart; 0 turns the shield off.
+        lookahead: how far ahead (s) the closest approach is looked for.
+        gain: the push's strength against the hunter's own intended direction (unit length).
+
+    Returns:
+        ``(action, shielded)``: ``[..., n, 3]`` the actions to execute (unchanged where the
+        shield did not act) and ``[..., n]`` bool, the hunters whose action it replaced.
+    """
+    if radius <= 0 or eta.shape[-2] < 2:
+        return action, torch.zeros(action.shape[:-1], dtype=torch.bool, device=action.device)
+    inf = float("inf")
+    intended = kinematics_step(
+        eta.movedim(-1, 0), action.movedim(-1, 0).to(eta.dtype), v_max=limits.v_max,
+        w_max=limits.w_max, action_scale=(limits.du_max, limits.dw_max, limits.dpsi_max),
+        dt=limits.dt, box=(inf, inf, inf),
+    ).movedim(0, -1)
+    vel = velocity_of(intended)
+    push = separation_push(eta[..., :3], vel, radius, lookahead)
+    shielded = (push != 0).any(-1)
+    speed = torch.linalg.vector_norm(vel, dim=-1)
+    heading = vel / speed.unsqueeze(-1).clamp_min(_EPS)
+    steered = steer_towards(eta, heading + gain * push, limits, speed=speed)
+    return torch.where(shielded.unsqueeze(-1), steered.to(action.dtype), action), shielded

@@ -1,0 +1,88 @@
+"""The hunters' separation shield (env.game.shield_radius, docs/game.md#shield)."""
+
+import math
+
+import pytest
+import torch
+
+from rcmac.envs import AUVHuntEnv, GameParams, Outcome
+from rcmac.envs.shield import shield_actions
+from rcmac.envs.steering import VehicleLimits
+from rcmac.policies.scripted import InterceptHunters, JointPolicy, PotentialFieldEvader
+from tests.helpers import act, eta_row, start_from
+
+LIMITS = VehicleLimits(v_max=2.6)
+
+
+def test_actions_of_hunters_far_apart_pass_unchanged():
+    g = torch.Generator().manual_seed(0)
+    eta = torch.zeros(16, 3, 7)
+    eta[..., :3] = torch.rand(16, 3, 3, generator=g) * 400 + 50
+    eta[:, 1, :3] = eta[:, 0, :3] + torch.tensor([30.0, 0.0, 0.0])  # closest pair 30 m apart
+    eta[:, 2, :3] = eta[:, 0, :3] + torch.tensor([0.0, 30.0, 0.0])
+    eta[..., 3] = torch.rand(16, 3, generator=g) * 6 - 3
+    eta[..., 4] = 2.0
+    action = torch.rand(16, 3, 3, generator=g) * 2 - 1
+    out, shielded = shield_actions(eta, action, LIMITS, radius=4.0)
+    assert not shielded.any()
+    assert torch.equal(out, action)
+
+
+def test_an_off_shield_changes_nothing():
+    eta = torch.zeros(2, 2, 7)
+    eta[:, 1, 0] = 0.5  # 0.5 m apart, about to collide
+    action = torch.ones(2, 2, 3)
+    out, shielded = shield_actions(eta, action, LIMITS, radius=0.0)
+    assert torch.equal(out, action) and not shielded.any()
+
+
+def _head_on(shield_radius: float):
+    """Two hunters 12 m apart flying at each other at 2.6 m/s, holding course (zero actions)."""
+    env = AUVHuntEnv(scenario="random", n_hunters=2, num_envs=4, seed=0,
+                     shield_radius=shield_radius)
+    td = start_from(env, [eta_row(100, 100, 100, 0.0, 2.6), eta_row(112, 100, 100, math.pi, 2.6)],
+                    eta_row(400, 400, 100))
+    outcomes, shielded = [], []
+    for _ in range(10):
+        td = act(env, td)
+        outcomes.append(int(td["outcome"][0]))
+        shielded.append(bool(td["shielded"][0]))
+        if outcomes[-1] != int(Outcome.RUNNING):
+            break
+    return outcomes, shielded
+
+
+def test_two_hunters_on_a_collision_course_collide_without_the_shield():
+    outcomes, shielded = _head_on(0.0)
+    assert outcomes[-1] == int(Outcome.COLLISION) and len(outcomes) <= 3
+    assert not any(shielded)
+
+
+def test_the_shield_steers_two_hunters_on_a_collision_course_apart():
+    outcomes, shielded = _head_on(4.0)
+    assert all(o == int(Outcome.RUNNING) for o in outcomes), outcomes
+    assert shielded[0], "the shield acts as soon as the pair's closest approach is within 4 m"
+
+
+def test_the_shield_keeps_hunters_without_a_separation_push_from_colliding_in_c():
+    """The intercept hunters with their own separation push turned off collide in most games
+    of scenario C; the same hunters behind the shield collide in few."""
+    def collisions(shield_radius: float) -> float:
+        env = AUVHuntEnv(scenario="c", num_envs=24, seed=0, shield_radius=shield_radius,
+                         start_jitter=10.0)
+        hunters = InterceptHunters(VehicleLimits.from_env(env, "hunters"), separation=0.0)
+        evader = PotentialFieldEvader(VehicleLimits.from_env(env, "evader"))
+        roll = env.rollout(400, JointPolicy({"hunters": hunters, "evader": evader}),
+                           break_when_any_done=False)
+        out = roll["next", "outcome"].squeeze(-1)
+        first = out[torch.arange(24), (out != 0).float().argmax(1)]  # each game's first end
+        return float((first == int(Outcome.COLLISION)).float().mean())
+
+    assert collisions(0.0) >= 0.8
+    assert collisions(4.0) <= 0.15
+
+
+@pytest.mark.parametrize("name", ["shield_radius", "shield_lookahead", "shield_gain"])
+def test_a_negative_shield_setting_is_refused_by_name(name):
+    with pytest.raises(ValueError, match=name):
+        GameParams(**{name: -1.0})
