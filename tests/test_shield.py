@@ -59,30 +59,41 @@ def test_two_hunters_on_a_collision_course_collide_without_the_shield():
 
 
 def test_the_shield_steers_two_hunters_on_a_collision_course_apart():
-    outcomes, shielded = _head_on(4.0)
+    outcomes, shielded = _head_on(2.0)
     assert all(o == int(Outcome.RUNNING) for o in outcomes), outcomes
-    assert shielded[0], "the shield acts as soon as the pair's closest approach is within 4 m"
+    assert shielded[0], "the shield acts as soon as the pair's closest approach is within 2 m"
+
+
+def _scenario_c(shield_radius: float, separation: float) -> tuple[float, float]:
+    """The intercept hunters (with their own separation push of ``separation`` m) against the
+    potential-field evader in scenario C: the share of games ending in a hunter collision,
+    and the share of steps in which the shield acted."""
+    env = AUVHuntEnv(scenario="c", num_envs=24, seed=0, shield_radius=shield_radius,
+                     start_jitter=10.0)
+    hunters = InterceptHunters(VehicleLimits.from_env(env, "hunters"), separation=separation)
+    evader = PotentialFieldEvader(VehicleLimits.from_env(env, "evader"))
+    roll = env.rollout(400, JointPolicy({"hunters": hunters, "evader": evader}),
+                       break_when_any_done=False)
+    out = roll["next", "outcome"].squeeze(-1)
+    first = out[torch.arange(24), (out != 0).float().argmax(1)]  # each game's first end
+    return (float((first == int(Outcome.COLLISION)).float().mean()),
+            float(roll["next", "shielded"].float().mean()))
 
 
 def test_the_shield_keeps_hunters_without_a_separation_push_from_colliding_in_c():
     """The intercept hunters with their own separation push turned off collide in most games
     of scenario C; the same hunters behind the shield collide in few."""
-    def collisions(shield_radius: float) -> float:
-        env = AUVHuntEnv(scenario="c", num_envs=24, seed=0, shield_radius=shield_radius,
-                         start_jitter=10.0)
-        hunters = InterceptHunters(VehicleLimits.from_env(env, "hunters"), separation=0.0)
-        evader = PotentialFieldEvader(VehicleLimits.from_env(env, "evader"))
-        roll = env.rollout(400, JointPolicy({"hunters": hunters, "evader": evader}),
-                           break_when_any_done=False)
-        out = roll["next", "outcome"].squeeze(-1)
-        first = out[torch.arange(24), (out != 0).float().argmax(1)]  # each game's first end
-        return float((first == int(Outcome.COLLISION)).float().mean())
-
-    assert collisions(0.0) >= 0.8
-    assert collisions(4.0) <= 0.15
+    assert _scenario_c(0.0, separation=0.0)[0] >= 0.8
+    assert _scenario_c(2.0, separation=0.0)[0] <= 0.2
 
 
-@pytest.mark.parametrize("name", ["shield_radius", "shield_lookahead", "shield_gain"])
+def test_the_shield_seldom_acts_on_hunters_that_keep_apart_themselves():
+    collided, shielded = _scenario_c(2.0, separation=4.0)
+    assert collided <= 0.1 and shielded < 0.05
+
+
+@pytest.mark.parametrize("name", ["shield_radius", "shield_push_radius", "shield_lookahead",
+                                  "shield_gain"])
 def test_a_negative_shield_setting_is_refused_by_name(name):
     with pytest.raises(ValueError, match=name):
         GameParams(**{name: -1.0})

@@ -22,9 +22,11 @@ game:
   near_field_vector: false          # ... and the vector to it, d_vec / max(d, R)
   body_frame: false                 # bearings and velocities from the agent's own heading
   state_relative: false             # the global state also holds each hunter's view of the evader
-  shield_radius: 0.0                # the hunters' separation shield (m; 0 = off, docs/game.md#shield)
+  shield_radius: 0.0                # the hunters' separation shield acts on a pair this close (m;
+                                    # 0 = off, docs/game.md#shield)
+  shield_push_radius: 4.0           # ... and pushes it apart with a push of this radius (m)
   shield_lookahead: 2.0             # ... looking this far ahead for a pair's closest approach (s)
-  shield_gain: 1.0                  # ... pushing this hard against the hunter's own direction
+  shield_gain: 2.0                  # ... this hard against the hunter's own direction
 reward:
   encircle_radius: 10.0
   encircle_reward: 1.0

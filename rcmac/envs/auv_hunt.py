@@ -377,8 +377,8 @@ class AUVHuntEnv(EnvBase):
         game, nh = self.game, self.n_hunters
         hunter_action, shielded = shield_actions(
             eta_prev[:, :nh].permute(2, 1, 0), hunter_action.to(eta_prev.dtype),
-            self._hunter_limits, radius=game.shield_radius, lookahead=game.shield_lookahead,
-            gain=game.shield_gain,
+            self._hunter_limits, radius=game.shield_radius, push_radius=game.shield_push_radius,
+            lookahead=game.shield_lookahead, gain=game.shield_gain,
         )
         action = torch.cat((hunter_action, evader_action), dim=1).to(eta_prev.dtype)
         action = action.permute(2, 1, 0)  # [3, n, B] physics layout

@@ -72,6 +72,7 @@ class GameParams:
         shield_radius: the hunters' separation shield (docs/game.md#shield): a hunter whose
             action would bring it nearer than this (m) to another hunter within
             ``shield_lookahead`` s is steered apart before it moves; 0 = off (the paper).
+        shield_push_radius: the radius (m) of the push that steers it apart.
         shield_lookahead: how far ahead (s) the shield looks for a pair's closest approach.
         shield_gain: the strength of its push against the hunter's own intended direction.
     """
@@ -96,8 +97,9 @@ class GameParams:
     body_frame: bool = False
     state_relative: bool = False
     shield_radius: float = 0.0
+    shield_push_radius: float = 4.0
     shield_lookahead: float = 2.0
-    shield_gain: float = 1.0
+    shield_gain: float = 2.0
 
     def __post_init__(self) -> None:
         self.box = tuple(float(b) for b in self.box)
@@ -118,7 +120,7 @@ class GameParams:
                             "is scaled by it")
         if self.collision_radius < 0:
             problems.append(f"collision_radius={self.collision_radius}: must be >= 0")
-        for name in ("shield_radius", "shield_lookahead", "shield_gain"):
+        for name in ("shield_radius", "shield_push_radius", "shield_lookahead", "shield_gain"):
             if getattr(self, name) < 0:
                 problems.append(f"{name}={getattr(self, name)}: must be >= 0 "
                                 "(shield_radius=0 turns the shield off)")

@@ -5,10 +5,12 @@ evader converges on itself: in scenarios B and C learned hunters lose most games
 With ``env.game.shield_radius`` > 0 the environment passes every hunter's action through
 :func:`shield_actions` before the vehicle model moves it, as an AUV's own obstacle avoidance
 would: where the action keeps the hunter clear of the others it is left as it is; where the
-hunters' intended velocities bring a pair closer than ``shield_radius`` within
-``shield_lookahead`` seconds, the hunter is steered along its intended direction plus the
-separation push of :func:`separation_push`, at its intended speed. The scripted hunters fly
-with the same push (:class:`rcmac.policies.scripted.HunterPolicy`).
+hunters' intended velocities bring a pair closer than ``shield_radius`` (2 m) within
+``shield_lookahead`` seconds, the hunter is steered along its intended direction plus
+``shield_gain`` times the separation push of :func:`separation_push` (radius
+``shield_push_radius``, 4 m), at its intended speed. The scripted hunters keep a wider berth
+with the same push in their own steering (:class:`rcmac.policies.scripted.HunterPolicy`), so
+the shield seldom acts on them.
 
 Pure tensor functions in the ``[..., n, 7]`` layout of the TensorDicts.
 """
@@ -47,16 +49,19 @@ def separation_push(pos: torch.Tensor, vel: torch.Tensor | None, radius: float,
 
 
 def shield_actions(eta: torch.Tensor, action: torch.Tensor, limits: VehicleLimits, *,
-                   radius: float, lookahead: float = 2.0, gain: float = 1.0
-                   ) -> tuple[torch.Tensor, torch.Tensor]:
+                   radius: float, push_radius: float = 4.0, lookahead: float = 2.0,
+                   gain: float = 2.0) -> tuple[torch.Tensor, torch.Tensor]:
     """The hunters' actions with the separation shield, and where it acted.
 
     Args:
         eta: ``[..., n, 7]`` the hunters' states before the step.
         action: ``[..., n, 3]`` their actions ``(du, dw, dpsi)`` in ``[-1, 1]``.
         limits: the hunters' :class:`VehicleLimits`.
-        radius: pairs whose closest approach (at the velocities the actions lead to, within
-            ``lookahead`` s) is nearer than this (m) are pushed apart; 0 turns the shield off.
+        radius: a hunter whose closest approach to another (at the velocities the actions
+            lead to, within ``lookahead`` s) is nearer than this (m) is steered; 0 turns the
+            shield off.
+        push_radius: the radius (m) of the :func:`separation_push` that steers it, from every
+            hunter whose closest approach is within it (at least ``radius``).
         lookahead: how far ahead (s) the closest approach is looked for.
         gain: the push's strength against the hunter's own intended direction (unit length).
 
@@ -73,8 +78,8 @@ def shield_actions(eta: torch.Tensor, action: torch.Tensor, limits: VehicleLimit
         dt=limits.dt, box=(inf, inf, inf),
     ).movedim(0, -1)
     vel = velocity_of(intended)
-    push = separation_push(eta[..., :3], vel, radius, lookahead)
-    shielded = (push != 0).any(-1)
+    push = separation_push(eta[..., :3], vel, max(push_radius, radius), lookahead)
+    shielded = (separation_push(eta[..., :3], vel, radius, lookahead) != 0).any(-1)
     speed = torch.linalg.vector_norm(vel, dim=-1)
     heading = vel / speed.unsqueeze(-1).clamp_min(_EPS)
     steered = steer_towards(eta, heading + gain * push, limits, speed=speed)
