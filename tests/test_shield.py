@@ -97,3 +97,19 @@ def test_the_shield_seldom_acts_on_hunters_that_keep_apart_themselves():
 def test_a_negative_shield_setting_is_refused_by_name(name):
     with pytest.raises(ValueError, match=name):
         GameParams(**{name: -1.0})
+
+
+def test_test_episodes_report_how_often_the_shield_acted():
+    from rcmac.evaluation.evaluate import evaluation_summary, play_test_episodes
+
+    def summary(shield_radius: float) -> dict:
+        env = AUVHuntEnv(scenario="c", num_envs=4, seed=0, shield_radius=shield_radius,
+                         max_steps=150)
+        hunters = InterceptHunters(VehicleLimits.from_env(env, "hunters"), separation=0.0)
+        evader = PotentialFieldEvader(VehicleLimits.from_env(env, "evader"))
+        episodes, _ = play_test_episodes(env, JointPolicy({"hunters": hunters,
+                                                           "evader": evader}), record=0)
+        return evaluation_summary(episodes)
+
+    assert "shielded_step_share" not in summary(0.0)
+    assert 0.0 < summary(2.0)["shielded_step_share"] < 1.0

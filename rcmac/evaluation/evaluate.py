@@ -39,10 +39,19 @@ def play_test_episodes(env, policy, *, deterministic: bool = False, record: int 
     outcome = torch.zeros(B, dtype=torch.long, device=env.device)
     steps = torch.zeros(B, dtype=torch.long, device=env.device)
     sums = {g: torch.zeros(B, device=env.device) for g in GROUPS}
+    shielded = torch.zeros(B, dtype=torch.long, device=env.device)
+    has_shield = env.game.shield_radius > 0 and env.n_hunters > 1
     k = min(record, B)
     td = env.reset()
     path_h = [td.get((HUNTERS, "eta"))[:k, :, :3].cpu()]
     path_e = [td.get((EVADER, "eta"))[:k, 0, :3].cpu()]
+
+    def episode(b: int) -> Episode:
+        return Episode(index=b + 1, outcome=int(outcome[b]), steps=int(steps[b]),
+                       hunters_reward=float(sums[HUNTERS][b]),
+                       evader_reward=float(sums[EVADER][b]),
+                       shielded_steps=int(shielded[b]) if has_shield else None)
+
     try:
         with set_exploration_type(kind):
             for _ in range(env.game.max_steps):
@@ -51,6 +60,8 @@ def play_test_episodes(env, policy, *, deterministic: bool = False, record: int 
                 live = ~ended
                 for g in GROUPS:
                     sums[g] += torch.where(live, nxt.get((g, "reward")).mean(dim=(-2, -1)), 0.0)
+                if has_shield:
+                    shielded += (nxt.get("shielded").view(B) & live).long()
                 done = nxt.get("done").view(B) & live
                 outcome = torch.where(done, nxt.get("outcome").view(B), outcome)
                 steps = torch.where(done, nxt.get("step_count").view(B), steps)
@@ -61,16 +72,9 @@ def play_test_episodes(env, policy, *, deterministic: bool = False, record: int 
                     break
                 td = env.step_mdp(td)
     except BaseException as err:  # a signal mid-game: the games that had ended, for the caller
-        err.finished_episodes = [
-            Episode(index=b + 1, outcome=int(outcome[b]), steps=int(steps[b]),
-                    hunters_reward=float(sums[HUNTERS][b]), evader_reward=float(sums[EVADER][b]))
-            for b in ended.nonzero().flatten().tolist()]
+        err.finished_episodes = [episode(b) for b in ended.nonzero().flatten().tolist()]
         raise
-    episodes = [
-        Episode(index=b + 1, outcome=int(outcome[b]), steps=int(steps[b]),
-                hunters_reward=float(sums[HUNTERS][b]), evader_reward=float(sums[EVADER][b]))
-        for b in range(B)
-    ]
+    episodes = [episode(b) for b in range(B)]
     h = torch.stack(path_h, 1).numpy()  # [k, T+1, n, 3]
     e = torch.stack(path_e, 1).numpy()
     trajs = [GameTrajectory(h[b, : episodes[b].steps + 1], e[b, : episodes[b].steps + 1],

@@ -29,6 +29,9 @@ class Episode:
     steps: int
     hunters_reward: float
     evader_reward: float
+    # steps in which the hunters' separation shield changed an action (docs/game.md#shield);
+    # None where the game has no shield
+    shielded_steps: int | None = None
 
     @property
     def captured(self) -> bool:
@@ -111,6 +114,8 @@ def summarize(episodes: list[Episode]) -> dict[str, float | int | None]:
                                     if captured_steps else None),
         "first_capture_episode": first,
     }
+    if all(e.shielded_steps is not None for e in episodes):
+        out["shielded_step_share"] = sum(e.shielded_steps for e in episodes) / max(total_steps, 1)
     for g in GROUPS:
         rewards = [getattr(e, f"{g}_reward") for e in episodes]
         out[f"{g}_mean_reward"] = sum(rewards) / n
