@@ -113,3 +113,19 @@ def test_test_episodes_report_how_often_the_shield_acted():
 
     assert "shielded_step_share" not in summary(0.0)
     assert 0.0 < summary(2.0)["shielded_step_share"] < 1.0
+
+
+def test_the_team_preset_shields_and_guides_the_hunters(tmp_path):
+    """``+preset=team`` (for B and C): the games have the shield and the hunters imitate the
+    intercept with a floor of 2."""
+    from rcmac.api import compose
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose(["+preset=[make_train,hunt,team]", "algo=rcmac_hunt", "scenario=c",
+                   f"run_dir={tmp_path}", "env.num_envs=4", "train.max_frames=1000"])
+    trainer = Trainer(cfg)
+    assert trainer.env.game.shield_radius == 2.0
+    assert set(trainer._imitate) == {"hunters"}
+    trainer.counters["frames"] = 1000
+    trainer._schedule_imitation()
+    assert trainer.algos["hunters"].imitation_weight == 2.0
