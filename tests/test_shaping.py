@@ -169,3 +169,22 @@ def test_the_guided_preset_guides_the_hunters_to_the_end(tmp_path):
     for g in ("hunters", "evader"):
         assert trainer.algos[g].cfg.target_other_action == "buffer"
         assert trainer.algos[g].cfg.actor_other_action == "buffer"
+
+
+def test_the_evader_guided_preset_pulls_the_evader_towards_the_evasive_guide(tmp_path):
+    """``+preset=evader_guided`` (part of ``make train``): the evader imitates the scripted
+    evasive evader, weight 10 falling to 5 at the end of the budget; the hunters imitate
+    nothing."""
+    from rcmac.api import compose
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose(["+preset=[make_train,hunt,evader_guided]", "algo=rcmac_hunt",
+                   f"run_dir={tmp_path}", "env.num_envs=4", "train.max_frames=1000"])
+    trainer = Trainer(cfg)
+    assert set(trainer._imitate) == {"evader"}
+    trainer.counters["frames"] = 500  # half the budget: half way from 10 to 5
+    trainer._schedule_imitation()
+    assert trainer.algos["evader"].imitation_weight == pytest.approx(7.5)
+    trainer.counters["frames"] = 1000
+    trainer._schedule_imitation()
+    assert trainer.algos["evader"].imitation_weight == pytest.approx(5.0)
