@@ -25,16 +25,11 @@ from rcmac.envs.steering import VehicleLimits, steer_towards, velocity_of
 _EPS = 1e-9
 
 
-def separation_push(pos: torch.Tensor, vel: torch.Tensor | None, radius: float,
-                    lookahead: float = 0.0) -> torch.Tensor:
-    """``[..., n, 3]`` the push that keeps each of ``n`` vehicles apart from the others.
-
-    With ``m_ij`` the separation vector ``p_i - p_j`` of a pair at its closest approach within
-    the next ``lookahead`` seconds at velocities ``vel`` (the current separation when
-    ``lookahead`` is 0 or ``vel`` None), vehicle i is pushed by
-    ``sum_j max(0, radius / |m_ij| - 1) * unit(m_ij)``: 1 at ``|m_ij| = radius / 2``,
-    stronger closer, nothing beyond ``radius``.
-    """
+def closest_separations(pos: torch.Tensor, vel: torch.Tensor | None,
+                        lookahead: float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
+    """Every pair's separation at its closest approach within ``lookahead`` s at velocities
+    ``vel`` (the current one when ``lookahead`` is 0 or ``vel`` None): ``m_ij = p_i - p_j``
+    ``[..., n, n, 3]`` and its length ``[..., n, n, 1]``, infinite on the diagonal."""
     diff = pos.unsqueeze(-2) - pos.unsqueeze(-3)  # [..., i, j, 3] = p_i - p_j
     if lookahead > 0 and vel is not None:
         dv = vel.unsqueeze(-2) - vel.unsqueeze(-3)
@@ -43,9 +38,24 @@ def separation_push(pos: torch.Tensor, vel: torch.Tensor | None, radius: float,
         diff = diff + dv * tau
     dist = torch.linalg.vector_norm(diff, dim=-1, keepdim=True)
     n = pos.shape[-2]
-    others = ~torch.eye(n, dtype=torch.bool, device=pos.device).unsqueeze(-1)
-    weight = torch.clamp_min(radius / dist.clamp_min(_EPS) - 1.0, 0.0) * others
+    self_pair = torch.eye(n, dtype=torch.bool, device=pos.device).unsqueeze(-1)
+    return diff, dist.masked_fill(self_pair, float("inf"))
+
+
+def _push(diff: torch.Tensor, dist: torch.Tensor, radius: float) -> torch.Tensor:
+    weight = torch.clamp_min(radius / dist.clamp_min(_EPS) - 1.0, 0.0)
     return (weight * diff / dist.clamp_min(_EPS)).sum(-2)
+
+
+def separation_push(pos: torch.Tensor, vel: torch.Tensor | None, radius: float,
+                    lookahead: float = 0.0) -> torch.Tensor:
+    """``[..., n, 3]`` the push that keeps each of ``n`` vehicles apart from the others.
+
+    With ``m_ij`` the separation of a pair at its closest approach (:func:`closest_separations`),
+    vehicle i is pushed by ``sum_j max(0, radius / |m_ij| - 1) * unit(m_ij)``: 1 at
+    ``|m_ij| = radius / 2``, stronger closer, nothing beyond ``radius``.
+    """
+    return _push(*closest_separations(pos, vel, lookahead), radius)
 
 
 def shield_actions(eta: torch.Tensor, action: torch.Tensor, limits: VehicleLimits, *,
@@ -78,8 +88,9 @@ def shield_actions(eta: torch.Tensor, action: torch.Tensor, limits: VehicleLimit
         dt=limits.dt, box=(inf, inf, inf),
     ).movedim(0, -1)
     vel = velocity_of(intended)
-    push = separation_push(eta[..., :3], vel, max(push_radius, radius), lookahead)
-    shielded = (separation_push(eta[..., :3], vel, radius, lookahead) != 0).any(-1)
+    diff, dist = closest_separations(eta[..., :3], vel, lookahead)
+    push = _push(diff, dist, max(push_radius, radius))
+    shielded = (dist < radius).any(-2).squeeze(-1)
     speed = torch.linalg.vector_norm(vel, dim=-1)
     heading = vel / speed.unsqueeze(-1).clamp_min(_EPS)
     steered = steer_towards(eta, heading + gain * push, limits, speed=speed)
