@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install train demo test test-slow lint bench bench-capture bench-hunt bench-cuda reproduce report clean
+.PHONY: install train demo test test-slow lint bench bench-capture bench-hunt bench-cuda reproduce reproduce-paper report clean
 
 install: $(STAMP)
 
@@ -76,19 +76,29 @@ bench-hunt: install
 bench-cuda: install
 	$(PY) bench/cuda_check.py
 
-# The paper's comparison (docs/results.md): RCMAC, MADDPG and MASAC in A, B and C, 3 seeds
-# each, plus RCMAC's competitor_mode ablation in B; two runs at a time (joblib), each
-# REPRO_MINUTES of training on one thread and its test episodes. About 105 min on 2 cores.
-REPRO_DIR     ?= results/reproduce
+# The comparison campaign (docs/results.md#the-campaign): RCMAC, MADDPG and MASAC with the
+# training recipe in A (5 seeds), B and C (3 seeds) and RCMAC's competitor_mode ablation in
+# B, the same frames per run (rcmac/campaigns/comparison.yaml), two runs at a time; then the
+# cross-algorithm tournament and the report. Run it again after a kill or a stopped machine:
+# finished runs are skipped, interrupted ones resume from their checkpoints.
+# `make reproduce ONLY=a` for one scenario; `.venv/bin/rcmac-campaign comparison --status`.
+REPRO_DIR ?= results/comparison
+ONLY      ?=
+reproduce: install
+	$(VENV)/bin/rcmac-campaign comparison --out $(REPRO_DIR) $(if $(ONLY),--only $(ONLY))
+
+# The earlier comparison at the paper's settings (docs/results.md#the-paper-s-settings-5-minutes-per-run):
+# 3 seeds each, 5 minutes of training per run, about 105 min on 2 cores.
+PAPER_DIR     ?= results/reproduce
 REPRO_MINUTES ?= 5
 REPRO_SEEDS   ?= 0,1,2
 SWEEP := $(VENV)/bin/rcmac-train --multirun +preset=reproduce hydra/launcher=joblib \
 	hydra.launcher.n_jobs=2 train.max_minutes=$(REPRO_MINUTES) seed=$(REPRO_SEEDS)
-reproduce: install
-	$(SWEEP) algo=rcmac,maddpg,masac scenario=a,b,c hydra.sweep.dir=$(REPRO_DIR)/comparison
+reproduce-paper: install
+	$(SWEEP) algo=rcmac,maddpg,masac scenario=a,b,c hydra.sweep.dir=$(PAPER_DIR)/comparison
 	$(SWEEP) algo=rcmac scenario=b algo.hunters.competitor_mode=adversarial \
-	    algo.evader.competitor_mode=adversarial hydra.sweep.dir=$(REPRO_DIR)/ablation
-	$(VENV)/bin/rcmac-report $(REPRO_DIR)
+	    algo.evader.competitor_mode=adversarial hydra.sweep.dir=$(PAPER_DIR)/ablation
+	$(VENV)/bin/rcmac-report $(PAPER_DIR)
 
 report: install
 	$(VENV)/bin/rcmac-report $(REPRO_DIR)

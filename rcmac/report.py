@@ -132,6 +132,8 @@ def find_runs(root: str | Path, problems: list[str] | None = None) -> list[Run]:
         if ".hydra" in path.parts or not (path / "metrics").exists() and \
                 not (path / "eval").exists():
             continue  # Hydra's own copy, or not a run folder of rcmac-train
+        if ".aborted-" in path.name:  # set aside by rcmac-campaign (killed before a checkpoint)
+            continue
         if not (path / "eval" / "summary.json").exists():
             problems.append(f"{path}: unfinished (no eval/summary.json): not included; "
                             f"finish it with rcmac-train resume={path}")
@@ -190,6 +192,25 @@ def _separate_experiments(runs: list[Run], problems: list[str]) -> list[Run]:
             seen[ident] = r
             kept.append(r)
     return kept
+
+
+def differing_settings(runs: list[Run]) -> list[str]:
+    """Within each scenario, the settings outside ``algo.`` in which the algorithms' runs
+    differ (a comparison should differ in the algorithm alone): one line per scenario."""
+    lines = []
+    for s in sorted({r.scenario for r in runs}):
+        exps = {}
+        for r in _by(runs, scenario=s):
+            e = {k: v for k, v in experiment_of(r.cfg).items() if not k.startswith("algo.")}
+            exps.setdefault(r.label.split(" [")[0], e)
+        if len(exps) < 2:
+            continue
+        keys = sorted({k for e in exps.values() for k in e
+                       if len({json.dumps(x.get(k)) for x in exps.values()}) > 1})
+        if keys:
+            lines.append(f"scenario {s}: the algorithms' runs differ in {', '.join(keys)} "
+                         "(beyond the algorithm): their numbers are not an equal comparison")
+    return lines
 
 
 def _label_order(labels) -> list[str]:
@@ -289,7 +310,8 @@ def plot_fig11(runs: list[Run], path: Path, scenario: str = "C", window: int = 5
             x, curves = _episode_curves(_by(sel, label=lab), q, window)
             _draw_band(ax, x, curves, lab, COLOURS.get(lab, "0.4"))
         ax.set(title=title, xlabel="training episode")
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     fig.suptitle(f"Fig. 11: RCMAC vs MADDPG (and MASAC) in scenario {scenario} "
                  f"(mean of {window} episodes, 95% CI across seeds)")
     return _save(fig, path)
@@ -310,7 +332,8 @@ def plot_fig12(runs: list[Run], path: Path, window: int = 50) -> Path | None:
             _draw_band(ax, x, curves, lab, COLOURS.get(lab, "0.4"), bounds=RATE)
         ax.set(title=f"scenario {s}", xlabel="training episode", ylabel="capture rate",
                ylim=(-0.02, 1.02))
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     fig.suptitle(f"Fig. 12: capture rate over training (mean of {window} episodes, "
                  "95% CI across seeds)")
     return _save(fig, path)
@@ -368,6 +391,128 @@ def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     return path
+
+
+# ---------------------------------------------------------------------- tournaments
+#: the per-run scores of a tournament (rcmac.tournament) the report aggregates; each is a
+#: rate a team wants high: (name, how to read it from a run's scores)
+TOURNAMENT_SCORES = {
+    "hunters vs scripted evaders": lambda s: s.get("hunters_vs_scripted"),
+    "hunters vs other algorithms' evaders": lambda s: s.get("hunters_vs_other_algorithms"),
+    "evader uncaught by scripted hunters": lambda s: _one_minus(s.get("evader_caught_by_scripted")),
+    "evader uncaught by other algorithms' hunters":
+        lambda s: _one_minus(s.get("evader_caught_by_other_algorithms")),
+}
+
+
+def _one_minus(x):
+    return None if x is None else 1.0 - x
+
+
+def read_tournaments(root: Path) -> dict[str, dict[str, dict]]:
+    """``{budget: {scenario: tournament.json}}`` under ``root`` (rcmac-campaign writes them
+    to ``<scenario>/tournament/<budget>/``)."""
+    out: dict[str, dict[str, dict]] = defaultdict(dict)
+    for f in sorted(Path(root).rglob("tournament/*/tournament.json")):
+        try:
+            t = json.loads(f.read_text())
+            out[t["budget"]][str(t["scenario"]).upper()] = {**t, "path": f}
+        except (OSError, ValueError, KeyError) as err:
+            import warnings
+
+            warnings.warn(f"{f}: unreadable ({err}): left out of the report", stacklevel=2)
+    return dict(out)
+
+
+def tournament_scores(tournaments: dict[str, dict]) -> dict[str, dict[str, dict[str, list]]]:
+    """``{score: {algorithm: {scenario: [one value per seed]}}}`` of one budget."""
+    out: dict = {name: defaultdict(lambda: defaultdict(list)) for name in TOURNAMENT_SCORES}
+    for scen, t in tournaments.items():
+        for label in sorted(t["run_scores"]):
+            sc = t["run_scores"][label]
+            for name, read in TOURNAMENT_SCORES.items():
+                v = read(sc)
+                if v is not None:
+                    out[name][sc["algorithm"]][scen].append(float(v))
+    return out
+
+
+def aggregate_tournaments(tournaments: dict[str, dict], reference: str = "rcmac") -> dict:
+    """Per score and algorithm the IQM over every run of every scenario with its stratified
+    bootstrap interval, and the probability that ``reference`` improves on each other
+    algorithm (docs/results.md#statistics)."""
+    from rcmac.evaluation.stats import iqm_ci, probability_of_improvement
+
+    scores = tournament_scores(tournaments)
+    scen = sorted(tournaments)
+    out: dict = {}
+    for name, by_algo in scores.items():
+        algos = list(by_algo)
+        row = {a: iqm_ci([by_algo[a].get(s, []) for s in scen]) for a in algos}
+        poi = {}
+        if reference in by_algo:
+            for a in algos:
+                if a != reference:
+                    poi[a] = probability_of_improvement(
+                        [by_algo[reference].get(s, []) for s in scen],
+                        [by_algo[a].get(s, []) for s in scen])
+        out[name] = {"iqm": row, "probability_of_improvement": poi,
+                     "per_seed": {a: dict(v) for a, v in by_algo.items()}}
+    return out
+
+
+def _tournament_markdown(root: Path, tournaments: dict[str, dict[str, dict]]) -> list[str]:
+    if not tournaments:
+        return []
+    md = ["## Tournament: every algorithm's hunters against every algorithm's evader", "",
+          "Each cell: the capture rate of one hunter algorithm against one evader algorithm, "
+          "the mean over all pairs of their seeds (the scripted players are one 'seed' each), "
+          "and in brackets the value of that block as a zero-sum matrix game (the hunters "
+          "choosing among their seeds, the evader among its own). Rows want it high, "
+          "columns low; the diagonal is self-play. `final`: each run's final.pt, after the "
+          "same number of frames; `walltime`: each run's snapshot at the wall time of the "
+          "scenario's fastest run.", ""]
+    for budget in ("final", "walltime", *sorted(set(tournaments) - {"final", "walltime"})):
+        for scen in sorted(tournaments.get(budget, {})):
+            t = tournaments[budget][scen]
+            games = t["crossplay"]["games_per_cell"]
+            head = f"### {scen}, {budget}"
+            if t.get("wall_time_s") is not None:
+                head += f" ({t['wall_time_s'] / 60:.1f} min of training)"
+            md += [head, "", f"{games} games per pair of runs.", "",
+                   "| hunters \\ evader | " + " | ".join(t["evader_algorithms"]) + " |",
+                   "|---|" + "---|" * len(t["evader_algorithms"])]
+            for i, h in enumerate(t["hunter_algorithms"]):
+                cells = [f"{m:.1%} ({v:.1%})" for m, v in zip(
+                    t["algorithm_capture_rate"][i], t["algorithm_game_value"][i], strict=True)]
+                md.append(f"| {h} | " + " | ".join(cells) + " |")
+            png = Path(t["path"]).parent / "algorithms.png"
+            rel = png.relative_to(root) if png.is_relative_to(root) else png
+            md += ["", f"![{scen} {budget}](../{rel})", ""]
+            if t.get("left_out"):
+                md += [f"Left out (no snapshot that early): {', '.join(t['left_out'])}.", ""]
+    for budget in ("final", "walltime"):
+        if budget not in tournaments:
+            continue
+        agg = aggregate_tournaments(tournaments[budget])
+        md += [f"### Every scenario together ({budget})", "",
+               "Interquartile mean over all runs of all scenarios (each run one seed in one "
+               "scenario) with its 95% stratified-bootstrap interval (runs resampled within "
+               "their scenario; 2,000 resamples; rliable's method); then the probability that "
+               "a run of RCMAC scores above a run of the other algorithm in the same scenario "
+               "(ties half), averaged over scenarios, with its interval. Per seed: each "
+               "scenario's values in seed order.", "",
+               "| score | algorithm | IQM [95% CI] | per seed | P(RCMAC > it) [95% CI] |",
+               "|---|---|---|---|---|"]
+        for name, a in agg.items():
+            for algo, v in a["iqm"].items():
+                seeds = "; ".join(f"{s}: " + ", ".join(f"{x:.0%}" for x in xs)
+                                  for s, xs in sorted(a["per_seed"][algo].items()))
+                poi = a["probability_of_improvement"].get(algo)
+                md.append(f"| {name} | {algo} | {v.format()} | {seeds} | "
+                          f"{poi.format('{:.2f}') if poi is not None else ''} |")
+        md.append("")
+    return md
 
 
 # ------------------------------------------------------------------------ markdown
@@ -451,6 +596,15 @@ def write_report(root: str | Path, out: str | Path | None = None,
     for name, f in figs.items():
         if f is not None:
             md += [f"![{name}]({f.name})", ""]
+    tournaments = read_tournaments(root)
+    md += _tournament_markdown(root, tournaments)
+    differ = differing_settings(runs)
+    if differ:
+        md += ["## Not an equal comparison", "", *[f"- {d}" for d in differ], ""]
+        for d in differ:
+            import warnings
+
+            warnings.warn(d, stacklevel=2)
     if problems:
         md += ["## Not included", "", *[f"- {p}" for p in problems], ""]
     md += ["## Runs", "", "| run | algorithm | scenario | seed | capture | escape | episodes |",
@@ -465,6 +619,13 @@ def write_report(root: str | Path, out: str | Path | None = None,
     as_json = {f"{lab}|{s}": {k: (v.__dict__ if isinstance(v, MeanCI) else v)
                               for k, v in row.items()} for (lab, s), row in cells.items()}
     (out / "report.json").write_text(json.dumps(json_safe(as_json), indent=2))
+    if tournaments or differ:  # the aggregates across scenarios (docs/results.md#statistics)
+        agg = {b: {name: {part: {al: getattr(x, "__dict__", x) for al, x in v.items()}
+                          for part, v in a.items()}
+                   for name, a in aggregate_tournaments(t).items()}
+               for b, t in tournaments.items()}
+        (out / "aggregates.json").write_text(json.dumps(json_safe(
+            {"tournament": agg, "not_an_equal_comparison": differ}), indent=2))
     return out / "report.md"
 
 

@@ -14,8 +14,8 @@ FLOORS = {
     "algorithms": 3,
     "evaluation": 4,
     "training": 5, "report": 5, "demo": 5, "export": 5,
-    "cli": 6,
-    "train": 7, "api": 7,
+    "cli": 6, "tournament": 6,
+    "train": 7, "api": 7, "campaign": 7,
 }
 
 

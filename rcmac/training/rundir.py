@@ -66,6 +66,17 @@ def holds_run(run_dir: Path) -> bool:
     return any((Path(run_dir) / m).exists() for m in RUN_MARKERS)
 
 
+def run_finished(run_dir: str | Path) -> bool:
+    """Whether the run in ``run_dir`` has trained and played all its test games: its
+    ``eval/summary.json`` is the complete one (written last, with the training's numbers;
+    the test games write a first one before the scripted opponents and the panel)."""
+    f = Path(run_dir) / "eval" / "summary.json"
+    try:
+        return "training_wall_time_s" in json.loads(f.read_text())
+    except (OSError, ValueError, TypeError):
+        return False
+
+
 def held_elsewhere(run_dir: str | Path) -> bool:
     """Whether another process holds ``run_dir``'s lock now."""
     run_dir = Path(run_dir).resolve()

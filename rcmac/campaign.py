@@ -1,0 +1,427 @@
+"""``rcmac-campaign SPEC``: a comparison campaign that survives interruption (docs/results.md).
+
+A campaign is a grid of training runs (algorithm x scenario x seed) described as data in a
+YAML file (``rcmac/campaigns/comparison.yaml``), each run in its own fixed folder
+``OUT/<scenario>/<algorithm>/seed<k>``. Running the campaign again after a kill, a stopped
+machine or a closed laptop looks at every folder first:
+
+* a complete ``eval/summary.json``: the run is **finished** and skipped;
+* ``checkpoints/latest.pt`` present: the run was **interrupted** and resumes from it
+  (``rcmac-train resume=DIR``: the exact resume of a single run);
+* a folder without a checkpoint (killed in its first minutes): moved aside to
+  ``DIR.aborted-<n>`` and started again;
+* no folder: **started**.
+
+Runs are ordered seed by seed (every algorithm's seed 0 of a scenario before any seed 1),
+so a campaign cut short holds complete sets of seeds. ``--jobs N`` runs N at once, each a
+``rcmac-train`` process of its own (one torch thread each on a small machine). Each run's
+output goes to ``OUT/logs/``. ``--task I`` runs the I-th run alone (a SLURM array task,
+docs/sweeps.md#campaigns); ``--status`` tells what is finished, running, interrupted or to
+do, with the frames each run has reached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+#: the keys a resumed run takes from the campaign file (of those ``rcmac.cli.RESUMABLE``
+#: allows): a budget or evaluation changed in the file applies to the runs not yet finished
+_RESUME_KEYS = ("train.episodes", "train.max_frames", "train.max_minutes", "train.progress",
+                "eval.", "logger.mode")
+
+
+#: the campaign files shipped with the package (``rcmac-campaign NAME`` reads NAME.yaml)
+CAMPAIGNS = Path(__file__).resolve().parent / "campaigns"
+
+
+class CampaignError(ValueError):
+    """A campaign file that cannot be run, with what is wrong and how to fix it."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run of the campaign."""
+
+    index: int
+    scenario: str
+    algorithm: str
+    seed: int
+    overrides: tuple[str, ...]  # rcmac-train's command line, seed and folder excluded
+    folder: Path
+
+    @property
+    def name(self) -> str:
+        return f"{self.scenario}/{self.algorithm}/seed{self.seed}"
+
+    def train_command(self) -> list[str]:
+        return [sys.executable, "-m", "rcmac.train", *self.overrides, f"seed={self.seed}",
+                f"hydra.run.dir={self.folder}"]
+
+    def resume_command(self) -> list[str]:
+        """``rcmac-train resume=DIR`` with the campaign's budget and evaluation keys (a
+        resumed run keeps the rest of its own config)."""
+        keep = [o for o in self.overrides
+                if any(_key(o) == k or (k.endswith(".") and _key(o).startswith(k))
+                       for k in _RESUME_KEYS)]
+        scratch = self.folder.parent / f".{self.folder.name}.resume"
+        return [sys.executable, "-m", "rcmac.train", f"resume={self.folder}", *keep,
+                f"hydra.run.dir={scratch}"]
+
+
+def _key(override: str) -> str:
+    return override.partition("=")[0].lstrip("+~")
+
+
+@dataclass
+class Campaign:
+    """A campaign file, read: its runs and where they go."""
+
+    name: str
+    out: Path
+    runs: list[RunSpec]
+    jobs: int = 2
+    tournament: dict = field(default_factory=dict)
+    spec_path: Path | None = None
+
+    def scenarios(self) -> list[str]:
+        return list(dict.fromkeys(r.scenario for r in self.runs))
+
+
+def _as_list(value, where: str) -> list[str]:
+    if value is None:
+        return []
+    if not isinstance(value, list) or not all(isinstance(v, (str, int, float)) for v in value):
+        raise CampaignError(f"{where}: a list of strings, got {value!r}")
+    return [str(v) for v in value]
+
+
+def load_campaign(path: str | Path, out: str | Path | None = None) -> Campaign:
+    """Read a campaign file; :class:`CampaignError` naming the entry that is wrong.
+
+    The file's keys: ``name``; ``out`` (default ``results/<name>``); ``jobs``; ``presets``
+    and ``overrides`` for every run; ``algorithms`` (name -> ``overrides``, optional
+    ``scenarios`` it is limited to); ``scenarios`` (name -> ``seeds``, ``presets``,
+    ``overrides``); ``tournament`` (``games``, ``start_jitter``).
+    """
+    path = Path(path)
+    if not path.exists() and path.suffix == "" and len(path.parts) == 1:
+        path = CAMPAIGNS / f"{path}.yaml"  # a name: one of the campaigns shipped with rcmac
+    try:
+        spec = yaml.safe_load(path.read_text())
+    except OSError as err:
+        raise CampaignError(f"{path}: cannot be read ({err.strerror}); give a campaign file "
+                            "such as rcmac/campaigns/comparison.yaml") from err
+    except yaml.YAMLError as err:
+        raise CampaignError(f"{path}: not valid YAML ({str(err).splitlines()[0]})") from err
+    if not isinstance(spec, dict):
+        raise CampaignError(f"{path}: a mapping with name, algorithms and scenarios")
+    unknown = set(spec) - {"name", "out", "jobs", "presets", "overrides", "algorithms",
+                           "scenarios", "tournament"}
+    if unknown:
+        raise CampaignError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}")
+    for key in ("name", "algorithms", "scenarios"):
+        if not spec.get(key):
+            raise CampaignError(f"{path}: '{key}' is missing")
+    name = str(spec["name"])
+    root = Path(out if out is not None else spec.get("out") or f"results/{name}")
+    presets = _as_list(spec.get("presets"), f"{path}: presets")
+    common = _as_list(spec.get("overrides"), f"{path}: overrides")
+    algorithms, scenarios = spec["algorithms"], spec["scenarios"]
+    if not isinstance(algorithms, dict) or not isinstance(scenarios, dict):
+        raise CampaignError(f"{path}: algorithms and scenarios are mappings (name -> settings)")
+    runs: list[RunSpec] = []
+    for scen, s in scenarios.items():
+        s = s or {}
+        where = f"{path}: scenarios.{scen}"
+        if set(s) - {"seeds", "presets", "overrides"}:
+            raise CampaignError(f"{where}: unknown key(s) "
+                                f"{', '.join(sorted(set(s) - {'seeds', 'presets', 'overrides'}))}")
+        seeds = s.get("seeds")
+        if not isinstance(seeds, list) or not seeds or not all(
+                isinstance(k, int) and not isinstance(k, bool) for k in seeds):
+            raise CampaignError(f"{where}.seeds: a list of integers, e.g. [0, 1, 2]")
+        if len(set(seeds)) != len(seeds):
+            raise CampaignError(f"{where}.seeds: {seeds} repeats a seed")
+        scen_presets = presets + _as_list(s.get("presets"), f"{where}.presets")
+        scen_over = _as_list(s.get("overrides"), f"{where}.overrides")
+        for seed, (algo, a) in itertools.product(seeds, algorithms.items()):
+            a = a or {}
+            if set(a) - {"overrides", "scenarios"}:
+                raise CampaignError(f"{path}: algorithms.{algo}: unknown key(s) "
+                                    f"{', '.join(sorted(set(a) - {'overrides', 'scenarios'}))}")
+            only = a.get("scenarios")
+            if only is not None and scen not in _as_list(only, f"{path}: algorithms.{algo}"):
+                continue
+            over = []
+            if scen_presets:
+                over.append(f"+preset=[{','.join(scen_presets)}]")
+            over += common + scen_over + _as_list(a.get("overrides"),
+                                                  f"{path}: algorithms.{algo}.overrides")
+            for o in over:
+                if _key(o) in ("seed", "run_dir", "resume", "hydra.run.dir"):
+                    raise CampaignError(f"{path}: {o!r}: the campaign sets {_key(o)} itself")
+            runs.append(RunSpec(len(runs), str(scen), str(algo), seed, tuple(over),
+                                root / str(scen) / str(algo) / f"seed{seed}"))
+    jobs = spec.get("jobs", 2)
+    if not isinstance(jobs, int) or jobs < 1:
+        raise CampaignError(f"{path}: jobs={jobs!r}: a positive integer")
+    tournament = spec.get("tournament") or {}
+    if not isinstance(tournament, dict) or set(tournament) - {"games", "start_jitter"}:
+        raise CampaignError(f"{path}: tournament: a mapping with games and start_jitter")
+    return Campaign(name=name, out=root, runs=runs, jobs=jobs, tournament=tournament,
+                    spec_path=path)
+
+
+# ----------------------------------------------------------------------------- state
+FINISHED, RUNNING, INTERRUPTED, ABORTED, TODO = ("finished", "running", "interrupted",
+                                                 "aborted", "to do")
+
+
+def run_state(folder: Path) -> str:
+    """What a run's folder holds: finished, running (another process holds it),
+    interrupted (a checkpoint to resume), aborted (a folder without one) or to do."""
+    from rcmac.training.rundir import held_elsewhere, run_finished
+
+    if run_finished(folder):
+        return FINISHED
+    if not folder.exists():
+        return TODO
+    if held_elsewhere(folder):
+        return RUNNING
+    if (folder / "checkpoints" / "latest.pt").exists():
+        return INTERRUPTED
+    return ABORTED
+
+
+def _progress(folder: Path) -> str:
+    """The frames a run has reached, from its last training log row."""
+    log = folder / "metrics" / "train.csv"
+    if not log.exists():
+        return ""
+    try:
+        lines = log.read_text().splitlines()
+        head = lines[0].split(",")
+        last = lines[-1].split(",")
+        row = dict(zip(head, last, strict=False))
+        return f"{float(row['frames']):,.0f} frames, {float(row.get('elapsed_s', 'nan')) / 60:.1f} min"
+    except (IndexError, KeyError, ValueError):
+        return ""
+
+
+def status(campaign: Campaign) -> list[tuple[RunSpec, str, str]]:
+    """Every run with its state and progress."""
+    return [(r, s, _progress(r.folder) if s != FINISHED else "")
+            for r in campaign.runs for s in [run_state(r.folder)]]
+
+
+def _aside(folder: Path) -> Path:
+    for n in itertools.count(1):
+        dst = folder.with_name(f"{folder.name}.aborted-{n}")
+        if not dst.exists():
+            folder.rename(dst)
+            return dst
+    raise AssertionError  # pragma: no cover
+
+
+def command_for(run: RunSpec) -> list[str] | None:
+    """The command that brings ``run`` forward (None: finished or running elsewhere)."""
+    state = run_state(run.folder)
+    if state in (FINISHED, RUNNING):
+        return None
+    if state == INTERRUPTED:
+        return run.resume_command()
+    if state == ABORTED:
+        moved = _aside(run.folder)
+        print(f"{run.name}: no checkpoint in {run.folder}; moved to {moved.name}, started again",
+              flush=True)
+    return run.train_command()
+
+
+# ------------------------------------------------------------------------------ runner
+class _Pool:
+    """At most ``jobs`` rcmac-train processes at once; SIGTERM/SIGINT stop them all (each
+    checkpoints before it exits, so the next call resumes it)."""
+
+    def __init__(self, jobs: int, logs: Path):
+        self.jobs, self.logs = jobs, logs
+        self.live: dict[subprocess.Popen, tuple[RunSpec, float]] = {}
+        self.failed: list[tuple[RunSpec, int]] = []
+        self.done: list[RunSpec] = []
+        self.stopping = False
+
+    def start(self, run: RunSpec, cmd: list[str]) -> None:
+        self.logs.mkdir(parents=True, exist_ok=True)
+        log = (self.logs / f"{run.scenario}_{run.algorithm}_seed{run.seed}.log").open("a")
+        log.write(f"\n# {time.strftime('%Y-%m-%d %H:%M:%S')}  {shlex.join(cmd)}\n")
+        log.flush()
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
+                             start_new_session=True)  # our signals are forwarded, not shared
+        log.close()
+        self.live[p] = (run, time.time())
+        verb = "resumes" if "resume=" in " ".join(cmd) else "starts"
+        print(f"[{time.strftime('%H:%M:%S')}] {run.name} {verb} (pid {p.pid})", flush=True)
+
+    def wait_one(self) -> None:
+        while True:
+            for p, (run, t0) in list(self.live.items()):
+                rc = p.poll()
+                if rc is None:
+                    continue
+                del self.live[p]
+                took = (time.time() - t0) / 60
+                if rc == 0 and run_state(run.folder) == FINISHED:
+                    self.done.append(run)
+                    print(f"[{time.strftime('%H:%M:%S')}] {run.name} finished ({took:.1f} min)",
+                          flush=True)
+                else:
+                    self.failed.append((run, rc))
+                    print(f"[{time.strftime('%H:%M:%S')}] {run.name} stopped with status {rc} "
+                          f"after {took:.1f} min; see {self.logs}", flush=True)
+                return
+            time.sleep(1.0)
+
+    def stop(self, signum: int) -> None:
+        self.stopping = True
+        for p in self.live:
+            try:
+                p.send_signal(signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+
+
+def run_campaign(campaign: Campaign, jobs: int | None = None,
+                 only: set[str] | None = None) -> int:
+    """Bring every run of ``campaign`` (of the scenarios in ``only``) to finished; return the
+    number that failed."""
+    pool = _Pool(jobs or campaign.jobs, campaign.out / "logs")
+    pending = [r for r in campaign.runs if only is None or r.scenario in only]
+    previous = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+
+    def handler(signum, frame):
+        print(f"\n{signal.Signals(signum).name}: stopping the running trainings (each writes "
+              "a checkpoint); run the same command again to resume them", flush=True)
+        pool.stop(signum)
+
+    for s in previous:
+        signal.signal(s, handler)
+    try:
+        for run in pending:
+            if pool.stopping:
+                break
+            cmd = command_for(run)
+            if cmd is None:
+                continue
+            while len(pool.live) >= pool.jobs:
+                pool.wait_one()
+            if pool.stopping:
+                break
+            pool.start(run, cmd)
+        while pool.live:
+            pool.wait_one()
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+    if pool.stopping:
+        return -1
+    return len(pool.failed)
+
+
+def print_status(campaign: Campaign) -> dict[str, int]:
+    rows = status(campaign)
+    width = max(len(r.name) for r, _, _ in rows)
+    counts: dict[str, int] = {}
+    for r, s, prog in rows:
+        counts[s] = counts.get(s, 0) + 1
+        print(f"{r.index:3d}  {r.name:<{width}s}  {s:<11s}  {prog}")
+    print(", ".join(f"{n} {s}" for s, n in counts.items()) + f" of {len(rows)} runs "
+          f"in {campaign.out}")
+    return counts
+
+
+def slurm_command(campaign: Campaign, spec: str) -> str:
+    """An sbatch line that runs the campaign as a SLURM array, one task per run."""
+    return (f"sbatch --array=0-{len(campaign.runs) - 1} --cpus-per-task=1 --time=02:00:00 "
+            f"--output={campaign.out}/logs/slurm_%a.log --wrap "
+            f"\"rcmac-campaign {spec} --task \\$SLURM_ARRAY_TASK_ID\"")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="rcmac-campaign", description=__doc__.split("\n\n")[0])
+    p.add_argument("spec", help="the campaign file (e.g. rcmac/campaigns/comparison.yaml)")
+    p.add_argument("--out", help="the campaign's folder (default: the file's out)")
+    p.add_argument("--jobs", type=int, help="runs at once (default: the file's jobs)")
+    p.add_argument("--only", nargs="+", metavar="SCENARIO", help="these scenarios only")
+    p.add_argument("--status", action="store_true", help="say where each run stands; run nothing")
+    p.add_argument("--list", action="store_true", help="print each run's command; run nothing")
+    p.add_argument("--task", type=int, help="bring the run with this index forward, alone")
+    p.add_argument("--slurm", action="store_true", help="print the sbatch command for a cluster")
+    p.add_argument("--no-report", action="store_true",
+                   help="do not play the tournament and write the report at the end")
+    args = p.parse_args(argv)
+    try:
+        campaign = load_campaign(args.spec, args.out)
+        if args.only:
+            missing = set(args.only) - set(campaign.scenarios())
+            if missing:
+                raise CampaignError(f"--only {' '.join(sorted(missing))}: not in the campaign "
+                                    f"({', '.join(campaign.scenarios())})")
+    except CampaignError as err:
+        print(f"rcmac-campaign: {err}", file=sys.stderr)
+        return 2
+    if args.jobs is not None and args.jobs < 1:
+        print("rcmac-campaign: --jobs must be >= 1", file=sys.stderr)
+        return 2
+    if args.status:
+        print_status(campaign)
+        return 0
+    if args.list:
+        for r in campaign.runs:
+            print(f"{r.index:3d}  {shlex.join(r.train_command()[1:])}")
+        return 0
+    if args.slurm:
+        print(slurm_command(campaign, args.spec))
+        return 0
+    if args.task is not None:
+        if not 0 <= args.task < len(campaign.runs):
+            print(f"rcmac-campaign: --task {args.task}: the campaign has runs 0 to "
+                  f"{len(campaign.runs) - 1}", file=sys.stderr)
+            return 2
+        run = campaign.runs[args.task]
+        cmd = command_for(run)
+        if cmd is None:
+            print(f"{run.name}: {run_state(run.folder)}; nothing to do")
+            return 0
+        print(f"{run.name}: {shlex.join(cmd)}", flush=True)
+        return subprocess.call(cmd)
+    t0 = time.time()
+    only = set(args.only) if args.only else None
+    failed = run_campaign(campaign, args.jobs, only)
+    print(f"campaign {campaign.name}: {(time.time() - t0) / 60:.1f} min in this sitting")
+    counts = print_status(campaign)
+    if failed < 0:
+        return 130
+    if not args.no_report and counts.get(FINISHED, 0):
+        from rcmac.tournament import write_tournaments
+
+        for path in write_tournaments(campaign, only):
+            print(f"tournament: {path}")
+        from rcmac.report import write_report
+
+        print(f"report: {write_report(campaign.out, command=f'rcmac-campaign {args.spec}')}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,40 @@
+# The comparison campaign (docs/results.md): RCMAC, MADDPG and MASAC on both sides, each
+# with `make train`'s recipe, in A (5 seeds), B and C (3 seeds), and RCMAC's competitor_mode
+# ablation in B. The primary budget is the same number of environment frames per run
+# (set per scenario below: about what RCMAC reaches in make train's 12 minutes in A, and
+# in 30 minutes in B and C, on one thread of a 2-core CPU); the same-wall-time table is
+# read from the policy snapshots every run keeps each minute (docs/results.md#budgets).
+#   rcmac-campaign comparison               # run (again: skips finished runs, resumes the rest)
+#   rcmac-campaign comparison --status      # where each run stands
+#   rcmac-campaign comparison --only a      # one scenario
+name: comparison
+out: results/comparison
+jobs: 2                     # runs at once; each runs on one torch thread
+presets: [make_train, hunt, evader_guided]
+overrides:
+  - train.max_minutes=null  # the frame budget alone ends a run
+  - train.num_threads=1
+  - train.progress=false
+algorithms:
+  rcmac: {overrides: [algo=rcmac_hunt]}
+  maddpg: {overrides: [algo=maddpg, '~algo.hunters.alpha_init', '~algo.evader.alpha_init']}  # (no entropy)
+  masac: {overrides: [algo=masac]}
+  rcmac_adversarial:
+    scenarios: [b]
+    overrides: [algo=rcmac_hunt, algo.hunters.competitor_mode=adversarial,
+                algo.evader.competitor_mode=adversarial]
+scenarios:
+  a:
+    seeds: [0, 1, 2, 3, 4]
+    overrides: [scenario=a, train.max_frames=480000]
+  b:
+    seeds: [0, 1, 2]
+    presets: [team]         # the separation shield and the intercept guide
+    overrides: [scenario=b, train.max_frames=600000]
+  c:
+    seeds: [0, 1, 2]
+    presets: [team]
+    overrides: [scenario=c, train.max_frames=400000]
+tournament:
+  games: 200                # games per pair of runs (an algorithm pair's cell pools seeds x seeds)
+  start_jitter: 0.0

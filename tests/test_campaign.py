@@ -1,0 +1,209 @@
+"""``rcmac-campaign``: a campaign file read as runs, skipping finished runs, resuming
+interrupted ones, the tournament and the report's aggregate statistics."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from rcmac.campaign import (
+    ABORTED,
+    FINISHED,
+    INTERRUPTED,
+    TODO,
+    CampaignError,
+    command_for,
+    load_campaign,
+    main,
+    run_state,
+)
+from rcmac.evaluation.stats import iqm, iqm_ci, probability_of_improvement
+
+TINY = ["train.max_minutes=null", "train.num_threads=1", "train.progress=false",
+        "env.num_envs=4", "eval.episodes=8", "eval.scripted_opponents=false",
+        "eval.panel=false", "train.panel_every_min=null", "train.batch_size=32",
+        "train.steps_per_batch=4", "train.updates_per_batch=1",
+        "algo.hunters.num_cells=[16]", "algo.evader.num_cells=[16]",
+        "train.snapshot_every_min=null", "train.snapshot_every_batches=5",
+        "train.checkpoint_every_min=null", "train.checkpoint_every_batches=5"]
+
+
+def write_spec(path: Path, frames: int, **extra) -> Path:
+    spec = {"name": "tiny", "jobs": 2, "presets": ["make_train", "hunt"], "overrides": TINY,
+            "algorithms": {"rcmac": {"overrides": ["algo=rcmac_hunt"]},
+                           "masac": {"overrides": ["algo=masac"]}},
+            "scenarios": {"a": {"seeds": [0], "overrides": [
+                "scenario=a", f"train.max_frames={frames}"]}},
+            "tournament": {"games": 4}, **extra}
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return path
+
+
+def test_the_comparison_campaign_is_the_issue_grid_seed_by_seed():
+    c = load_campaign("comparison", out="/tmp/x")
+    names = [r.name for r in c.runs]
+    assert len(c.runs) == 5 * 3 + 3 * 4 + 3 * 3  # A 5 seeds, B 3 (+ the ablation), C 3
+    assert names[:4] == ["a/rcmac/seed0", "a/maddpg/seed0", "a/masac/seed0", "a/rcmac/seed1"]
+    assert "b/rcmac_adversarial/seed2" in names and "a/rcmac_adversarial/seed0" not in names
+    b = next(r for r in c.runs if r.scenario == "b")
+    assert b.overrides[0] == "+preset=[make_train,hunt,evader_guided,team]"
+    assert b.folder == Path("/tmp/x/b/rcmac/seed0")
+    assert "hydra.run.dir=/tmp/x/a/rcmac/seed0" in c.runs[0].train_command()
+
+
+def test_every_cell_of_the_comparison_composes_into_a_valid_config():
+    """Each algorithm x scenario of the shipped campaign is a config rcmac-train accepts
+    (MADDPG, say, has no entropy temperature to set)."""
+    from hydra import compose, initialize_config_dir
+
+    from rcmac.cli import CONF_DIR
+    from rcmac.training.config import validate_config
+
+    c = load_campaign("comparison")
+    cells = {(r.scenario, r.algorithm): r for r in c.runs}
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        for (scen, algo), r in cells.items():
+            cfg = compose("config", overrides=[*r.overrides, "run_dir=/tmp/never"])
+            validate_config(cfg)
+            assert cfg.scenario.name.lower() == scen
+            want = {"rcmac_adversarial": "rcmac"}.get(algo, algo)
+            assert cfg.algo.hunters.name == want == cfg.algo.evader.name
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"scenarios": None}, "'scenarios' is missing"),
+    ({"scenarios": {"a": {"seeds": [0, 0]}}}, "repeats a seed"),
+    ({"scenarios": {"a": {"seeds": "0,1"}}}, "seeds: a list of integers"),
+    ({"scenarios": {"a": {"seeds": [0], "overides": []}}}, "unknown key(s) overides"),
+    ({"overrides": ["seed=3"]}, "the campaign sets seed itself"),
+    ({"jobs": 0}, "jobs=0"),
+    ({"algorithm": {}}, "unknown key(s) algorithm"),
+])
+def test_a_bad_campaign_file_is_refused_by_name(tmp_path, change, message):
+    spec = yaml.safe_load(write_spec(tmp_path / "c.yaml", 100).read_text())
+    spec.update(change)
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(spec))
+    with pytest.raises(CampaignError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        load_campaign(tmp_path / "c.yaml")
+
+
+def test_a_missing_campaign_file_is_a_clear_error(tmp_path, capsys):
+    assert main([str(tmp_path / "nope.yaml"), "--status"]) == 2
+    assert "cannot be read" in capsys.readouterr().err
+
+
+def test_a_folder_without_a_checkpoint_is_set_aside_and_started_again(tmp_path):
+    c = load_campaign(write_spec(tmp_path / "c.yaml", 100), out=tmp_path / "out")
+    run = c.runs[0]
+    assert run_state(run.folder) == TODO
+    (run.folder / "metrics").mkdir(parents=True)
+    assert run_state(run.folder) == ABORTED
+    cmd = command_for(run)
+    assert f"hydra.run.dir={run.folder}" in cmd and not run.folder.exists()
+    assert (run.folder.parent / "seed0.aborted-1" / "metrics").is_dir()
+    (run.folder / "checkpoints").mkdir(parents=True)
+    (run.folder / "checkpoints" / "latest.pt").write_bytes(b"")
+    assert run_state(run.folder) == INTERRUPTED
+    (run.folder / "eval").mkdir()  # the test games' first summary: the panel still to play
+    (run.folder / "eval" / "summary.json").write_text(json.dumps({"capture_rate": 0.5}))
+    assert run_state(run.folder) == INTERRUPTED
+    resume = command_for(run)
+    assert f"resume={run.folder}" in resume
+    assert "train.max_frames=100" in resume and "env.num_envs=4" not in resume
+
+
+def _frames(folder: Path) -> int:
+    return json.loads((folder / "metrics" / "train_summary.json").read_text())["frames"]
+
+
+def test_a_killed_campaign_resumes_its_runs_and_skips_finished_ones(tmp_path):
+    """Stopped mid-training (SIGTERM, as a scheduler or a closed session does), the same
+    command again resumes both runs from their checkpoints; once finished, a third call runs
+    nothing; the tournament and the report follow."""
+    spec = write_spec(tmp_path / "c.yaml", 10**7)  # (never ends by itself)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "rcmac.campaign", str(spec), "--out", str(out), "--no-report"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    c = load_campaign(spec, out=out)
+    deadline = time.time() + 240
+    while not all((r.folder / "checkpoints" / "latest.pt").exists() for r in c.runs):
+        assert proc.poll() is None and time.time() < deadline, proc.stdout.read()
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    log, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, log
+    assert [run_state(r.folder) for r in c.runs] == [INTERRUPTED, INTERRUPTED], log
+
+    write_spec(spec, 400)  # a budget changed in the file applies to the unfinished runs
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    again = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert again.stdout.count("seed0 resumes (pid") == 2 and again.stdout.count("finished (") == 2
+    for r in c.runs:
+        assert run_state(r.folder) == FINISHED
+        assert "resume=" in (out / "logs" / f"a_{r.algorithm}_seed0.log").read_text()
+        assert _frames(r.folder) >= 400
+    third = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    assert third.returncode == 0 and "starts (pid" not in third.stdout and "resumes (pid" not in third.stdout
+    assert "2 finished of 2 runs" in third.stdout
+
+    from rcmac.report import write_report
+    from rcmac.tournament import write_tournaments
+
+    paths = write_tournaments(c, budgets=("final",))
+    t = json.loads(paths[0].read_text())
+    assert t["hunter_algorithms"] == ["rcmac", "masac", "scripted intercept", "scripted pursuit"]
+    assert t["evader_algorithms"][:2] == ["rcmac", "masac"]
+    m = np.asarray(t["crossplay"]["capture_rate"])
+    assert m.shape == (4, 5) and ((m >= 0) & (m <= 1)).all()
+    assert set(t["run_scores"]) == {"rcmac/seed0", "masac/seed0"}
+    mtime = paths[0].stat().st_mtime
+    assert write_tournaments(c, budgets=("final",)) == paths  # read back, not replayed
+    assert paths[0].stat().st_mtime == mtime
+    md = write_report(out).read_text()
+    assert "## Tournament" in md and "| hunters \\ evader | rcmac | masac | scripted" in md
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    assert iqm([0, 1, 2, 3, 4, 5, 6, 100]) == pytest.approx(3.5)  # 2, 3, 4, 5
+    agg = iqm_ci([[0.1, 0.2, 0.3, 0.9], [0.5, 0.6, 0.7]])
+    assert agg.low <= agg.value <= agg.high and agg.runs == 7
+    single = iqm_ci([[0.4], [0.6]])  # one run per scenario: nothing to resample
+    assert single.value == pytest.approx(0.5) and single.format() == "50.0%"
+
+
+def test_the_bootstrap_resamples_within_each_scenario():
+    """Stratified: a scenario whose runs all score the same contributes no spread, so two
+    such scenarios give an interval of zero width, where pooling them would not."""
+    agg = iqm_ci([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
+    assert agg.value == pytest.approx(0.5) and agg.low == agg.high == pytest.approx(0.5)
+
+
+def test_probability_of_improvement_counts_pairs_and_ties():
+    assert probability_of_improvement([[0.9, 0.8]], [[0.1, 0.2]]).value == 1.0
+    assert probability_of_improvement([[0.5, 0.5]], [[0.5, 0.5]]).value == 0.5
+    # scenario 1: X always better (1.0); scenario 2: X better in 1 of 4 pairs (0.25)
+    p = probability_of_improvement([[1.0, 1.0], [0.2, 0.6]], [[0.0, 0.0], [0.5, 0.9]])
+    assert p.value == pytest.approx((1.0 + 0.25) / 2)
+    assert 0.0 <= p.low <= p.value <= p.high <= 1.0
+
+
+def test_the_report_says_when_algorithms_ran_different_settings(tmp_path):
+    from rcmac.report import differing_settings, find_runs
+    from tests.test_report import fake_run
+
+    fake_run(tmp_path, "r", "rcmac", "A", 0, 0.5)
+    m = fake_run(tmp_path, "m", "maddpg", "A", 0, 0.5)
+    assert differing_settings(find_runs(tmp_path)) == []
+    cfg = yaml.safe_load((m / "config.yaml").read_text())
+    cfg["train"]["max_minutes"] = 2.0
+    (m / "config.yaml").write_text(yaml.safe_dump(cfg))
+    lines = differing_settings(find_runs(tmp_path))
+    assert len(lines) == 1 and "train.max_minutes" in lines[0]
