@@ -230,6 +230,47 @@ def _late_training_capture(r: Run, last: int = 50) -> float | None:
     return float((d["outcome"][-last:] == int(Outcome.CAPTURED)).mean())
 
 
+def frames_to_training_capture(r: Run, rate: float = 0.8, window: int = 200) -> float | None:
+    """Frames at the first training episode where the capture rate of the last ``window``
+    episodes reached ``rate`` (None: never)."""
+    d = r.episodes()
+    if not d or len(d["outcome"]) < window or "frames" not in d:
+        return None
+    captured = (d["outcome"] == int(Outcome.CAPTURED)).astype(float)
+    rolling = np.convolve(captured, np.ones(window) / window, mode="valid")
+    hit = np.flatnonzero(rolling >= rate - 1e-12)
+    return float(d["frames"][hit[0] + window - 1]) if len(hit) else None
+
+
+def training_panel(r: Run) -> list[dict]:
+    """``metrics/panel.jsonl``: the fixed-opponent panel during training, one row each."""
+    f = r.path / "metrics" / "panel.jsonl"
+    if not f.exists():
+        return []
+    rows = []
+    for line in f.read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except ValueError:
+            continue  # (a line cut by a kill)
+    return rows
+
+
+#: the scripted evaders the scripted hunters catch (docs/baselines.md): the panel's cells
+#: that time to 80% is read from
+CATCHABLE = ("hunters_vs_straight@0", "hunters_vs_potential@0")
+
+
+def to_panel_capture(r: Run, rate: float = 0.8, key: str = "frames") -> float | None:
+    """``frames`` (or ``elapsed_s``) at the first panel during training where the hunters
+    caught the straight and the potential-field evader in ``rate`` of the games on average."""
+    for row in training_panel(r):
+        vals = [row.get(c, {}).get("capture_rate") for c in CATCHABLE]
+        if all(v is not None for v in vals) and np.mean(vals) >= rate:
+            return float(row[key])
+    return None
+
+
 METRICS = {  # name -> (how to read it from a run, format, range)
     "capture_rate": (lambda r: r.summary.get("capture_rate"), "{:.1%}", RATE),
     "escape_rate": (lambda r: r.summary.get("escape_rate"), "{:.1%}", RATE),
@@ -241,6 +282,10 @@ METRICS = {  # name -> (how to read it from a run, format, range)
                               "{:.0f}", COUNT),
     "training_episodes": (lambda r: r.summary.get("training_episodes"), "{:.0f}", COUNT),
     "frames": (lambda r: r.train.get("frames"), "{:.3g}", COUNT),
+    "frames_to_80_training": (frames_to_training_capture, "{:.3g}", COUNT),
+    "frames_to_80_panel": (to_panel_capture, "{:.3g}", COUNT),
+    "minutes_to_80_panel": (lambda r: None if (s := to_panel_capture(r, key="elapsed_s")) is None
+                            else s / 60, "{:.1f}", COUNT),
     "updates": (lambda r: r.train.get("updates"), "{:.3g}", COUNT),
     "hunters_reward_per_step": (lambda r: r.summary.get("hunters_reward_per_step"), "{:.2f}",
                                 ANY),
@@ -578,6 +623,23 @@ def write_report(root: str | Path, out: str | Path | None = None,
            "capture rate of the last 50 training episodes (played while both groups were "
            "still learning, unlike the test); first capture episode: the training episode "
            "of the first capture, over the seeds that had one.", ""]
+    md += ["## Time to 80%", "",
+           "Frames until the capture rate of the last 200 training episodes first reached 80% "
+           "(the training games: against the co-trained evader and whatever else the recipe "
+           "plays), and frames and minutes until the fixed-opponent panel during training "
+           "first saw the hunters catch the straight-to-target and the potential-field "
+           "evaders in 80% of its games on average; over the seeds that got there.", "",
+           "| scenario | algorithm | seeds | frames to 80% (training) | frames to 80% (panel) "
+           "| minutes to 80% (panel) |", "|---|---|---|---|---|---|"]
+    for s in SCENARIOS:
+        for lab in labels:
+            row = cells.get((lab, s))
+            if row is not None:
+                md.append(f"| {s} | {lab} | {len(row['seeds'])} | " + " | ".join(
+                    row[c].format(METRICS[c][1]) for c in (
+                        "frames_to_80_training", "frames_to_80_panel", "minutes_to_80_panel"))
+                    + " |")
+    md.append("")
     if any(r.summary.get("vs_scripted") for r in runs):
         md += ["## Each learned team against the scripted opponents", "",
                "Capture rate (hunters want it high, the evader low).", "",

@@ -97,3 +97,27 @@ def test_report_from_a_sweep_folder(sweep):
 def test_report_cli_on_an_empty_folder_is_a_clear_error(tmp_path, capsys):
     assert main([str(tmp_path)]) == 2
     assert "no finished runs" in capsys.readouterr().err
+
+
+def test_time_to_80_percent_from_the_training_games_and_the_panel(tmp_path):
+    from rcmac.envs.rules import Outcome
+    from rcmac.report import _read_run, frames_to_training_capture, to_panel_capture
+
+    run = fake_run(tmp_path, "r", "rcmac", "A", 0, 0.5)
+    captured, escaped = int(Outcome.CAPTURED), int(Outcome.ESCAPED)
+    outcomes = [escaped] * 200 + [captured] * 300  # the window of 200 reaches 80% at 360
+    lines = ["index,outcome,steps,hunters_reward,evader_reward,frames"]
+    lines += [f"{i},{o},100,0,0,{1000 * i}" for i, o in enumerate(outcomes, 1)]
+    (run / "metrics" / "episodes.csv").write_text("\n".join(lines) + "\n")
+    panel = [{"frames": 5000, "elapsed_s": 60.0, "hunters_vs_straight@0": {"capture_rate": 1.0},
+              "hunters_vs_potential@0": {"capture_rate": 0.5}},   # mean 75%: not yet
+             {"frames": 9000, "elapsed_s": 120.0, "hunters_vs_straight@0": {"capture_rate": 0.9},
+              "hunters_vs_potential@0": {"capture_rate": 0.7}}]   # mean 80%
+    (run / "metrics" / "panel.jsonl").write_text(
+        "\n".join(json.dumps(p) for p in panel) + "\n{\"cut by a ki")
+    r = _read_run(run)
+    assert frames_to_training_capture(r) == 360_000
+    assert to_panel_capture(r) == 9000 and to_panel_capture(r, key="elapsed_s") == 120.0
+    assert to_panel_capture(r, rate=0.95) is None
+    (run / "metrics" / "episodes.csv").write_text("\n".join(lines[:300]) + "\n")
+    assert frames_to_training_capture(_read_run(run)) is None  # never got there
