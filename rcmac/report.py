@@ -560,6 +560,125 @@ def _tournament_markdown(root: Path, tournaments: dict[str, dict[str, dict]]) ->
     return md
 
 
+# --------------------------------------------------------------------- paper's claims
+#: the paper's first capture in training (episode), per scenario (Section 5)
+PAPER_FIRST_CAPTURE = {"A": 60, "B": 21, "C": 3}
+
+
+def frames_to_model_convergence(r: Run, group: str = "hunters") -> float | None:
+    """Frames until the group's model of its opponents' actions (RCMAC's rho, MADDPG's
+    inferred policies) first came within twice its final error (the median of the last
+    quarter of training's logged MSE); None without the log."""
+    lg = r.log()
+    key = f"{group}/competitor_opponent_mse"
+    if key not in lg or "frames" not in lg:
+        return None
+    ok = np.isfinite(lg[key])
+    mse, frames = lg[key][ok], lg["frames"][ok]
+    if len(mse) < 8:
+        return None
+    final = float(np.median(mse[-max(2, len(mse) // 4):]))
+    hit = np.flatnonzero(mse <= 2 * final)
+    return float(frames[hit[0]]) if len(hit) else None
+
+
+def _verdict(p) -> str:
+    """From a probability of improvement with its interval: reproduced (the interval above
+    1/2), contradicted (below), undecided (it holds 1/2, or too few runs)."""
+    if not math.isfinite(p.value) or not math.isfinite(p.low):
+        return "undecided (too few runs)"
+    if p.low > 0.5:
+        return "**reproduced**"
+    if p.high < 0.5:
+        return "**not reproduced** (the other way round)"
+    return "undecided"
+
+
+def paper_claims(runs: list[Run], tournaments: dict[str, dict[str, dict]],
+                 reference: str = "rcmac", baseline: str = "maddpg") -> list[tuple[str, str, str]]:
+    """Each of the paper's claims beside what these runs measured: ``(claim, measured,
+    verdict)``. A comparison is decided by the probability of improvement of ``reference``
+    over ``baseline`` (stratified bootstrap, 95%): reproduced when its interval lies above
+    1/2, not reproduced when below."""
+    from rcmac.evaluation.stats import iqm, probability_of_improvement
+
+    out = []
+    scen = [s for s in SCENARIOS if _by(runs, scenario=s)]
+
+    def per_seed(label, s, read):
+        return [v for v in (read(r) for r in _by(runs, label=label, scenario=s))
+                if v is not None and math.isfinite(float(v))]
+
+    def seeds_text(vals, fmt):
+        return ", ".join(fmt.format(v) for v in vals) if vals else "none"
+
+    # first capture in training
+    for s in scen:
+        read = METRICS["first_capture_episode"][0]
+        vals = per_seed(reference, s, read)
+        n = len(_by(runs, label=reference, scenario=s))
+        paper = PAPER_FIRST_CAPTURE[s]
+        if len(vals) < 2:
+            verdict = "undecided (too few runs)" if vals else "**not reproduced** (no capture)"
+        else:
+            verdict = ("**reproduced**" if min(vals) <= paper <= max(vals) else
+                       f"**not reproduced** ({'earlier' if max(vals) < paper else 'later'})")
+        out.append((f"{s}: RCMAC's first capture in training at episode {paper}",
+                    f"episodes {seeds_text(vals, '{:.0f}')} ({len(vals)} of {n} seeds)",
+                    verdict))
+    # RCMAC above MADDPG: the tournament's hunters against the other algorithms' evaders
+    t = tournaments.get("final", {})
+    name = "hunters vs other algorithms' evaders"
+    scores = tournament_scores(t).get(name, {}) if t else {}
+    for s in scen:
+        x, y = scores.get(reference, {}).get(s, []), scores.get(baseline, {}).get(s, [])
+        if not x or not y:
+            source = "test captures against the co-trained evader"
+            x = per_seed(reference, s, METRICS["capture_rate"][0])
+            y = per_seed(baseline, s, METRICS["capture_rate"][0])
+        else:
+            source = "tournament: hunters against the other algorithms' evaders"
+        p = probability_of_improvement([x], [y])
+        out.append((f"{s}: RCMAC's hunters capture more than MADDPG's",
+                    f"{source}: RCMAC {seeds_text(x, '{:.0%}')} (IQM {iqm(x):.0%}) vs MADDPG "
+                    f"{seeds_text(y, '{:.0%}')} (IQM {iqm(y):.0%}); P(RCMAC > MADDPG) "
+                    f"{p.format('{:.2f}')}" if x and y else "no runs to compare",
+                    _verdict(p) if x and y else "undecided (no runs)"))
+    # fewer steps to capture in C
+    if "C" in scen:
+        read = METRICS["steps_to_capture"][0]
+        x, y = per_seed(reference, "C", read), per_seed(baseline, "C", read)
+        p = probability_of_improvement([[-v for v in x]], [[-v for v in y]])
+        out.append(("C: RCMAC captures in fewer steps than MADDPG",
+                    f"mean steps to capture in the test: RCMAC {seeds_text(x, '{:.0f}')} vs "
+                    f"MADDPG {seeds_text(y, '{:.0f}')}; P(RCMAC fewer) {p.format('{:.2f}')}",
+                    _verdict(p) if x and y else "undecided (no captures)"))
+    # the competitor model converges earlier
+    x = [per_seed(reference, s, frames_to_model_convergence) for s in scen]
+    y = [per_seed(baseline, s, frames_to_model_convergence) for s in scen]
+    p = probability_of_improvement([[-v for v in a] for a in x], [[-v for v in b] for b in y])
+    out.append(("RCMAC's competitor model converges earlier than MADDPG's inferred policies",
+                "frames until the hunters' model of the evader's action came within twice "
+                "its final error: " + "; ".join(
+                    f"{s} RCMAC {seeds_text(a, '{:.3g}')} vs MADDPG {seeds_text(b, '{:.3g}')}"
+                    for s, a, b in zip(scen, x, y, strict=True)) +
+                f"; P(RCMAC earlier) {p.format('{:.2f}')}", _verdict(p)))
+    # more hunters capture earlier
+    read = METRICS["first_capture_episode"][0]
+    med = {s: np.median(v) for s in scen if (v := per_seed(reference, s, read))}
+    if len(med) >= 2:
+        order = sorted(med, key=med.get)
+        claimed = [s for s in ("C", "B", "A") if s in med]
+        verdict = "**reproduced**" if order == claimed else "**not reproduced**"
+    else:
+        verdict = "undecided (first captures in fewer than two scenarios)"
+    out.append(("more hunters capture earlier (first capture C before B before A)",
+                "median first-capture episode of RCMAC: " + ", ".join(
+                    f"{s} {v:.0f}" for s, v in med.items()) if med else "no captures",
+                verdict))
+    return out
+
+
 # ------------------------------------------------------------------------ markdown
 def _budget(runs: list[Run]) -> list[str]:
     lines = []
@@ -660,6 +779,16 @@ def write_report(root: str | Path, out: str | Path | None = None,
             md += [f"![{name}]({f.name})", ""]
     tournaments = read_tournaments(root)
     md += _tournament_markdown(root, tournaments)
+    if {"rcmac", "maddpg"} <= set(labels):
+        md += ["## The paper's claims", "",
+               "Each claim beside what these runs measured. A comparison is decided by the "
+               "probability that a run of RCMAC does better than a run of MADDPG with its 95% "
+               "stratified-bootstrap interval: reproduced when the interval lies above 1/2, "
+               "not reproduced when below, undecided when it holds 1/2. With 3-5 seeds a "
+               "percentile bootstrap understates the uncertainty: read the per-seed values "
+               "beside it.", "",
+               "| the paper | measured here | verdict |", "|---|---|---|",
+               *[f"| {c} | {m} | {v} |" for c, m, v in paper_claims(runs, tournaments)], ""]
     differ = differing_settings(runs)
     if differ:
         md += ["## Not an equal comparison", "", *[f"- {d}" for d in differ], ""]

@@ -121,3 +121,20 @@ def test_time_to_80_percent_from_the_training_games_and_the_panel(tmp_path):
     assert to_panel_capture(r, rate=0.95) is None
     (run / "metrics" / "episodes.csv").write_text("\n".join(lines[:300]) + "\n")
     assert frames_to_training_capture(_read_run(run)) is None  # never got there
+
+
+def test_the_papers_claims_are_decided_by_the_probability_of_improvement(tmp_path):
+    from rcmac.report import find_runs, paper_claims
+
+    for i in range(3):
+        fake_run(tmp_path, f"r{i}", "rcmac", "A", i, capture=0.7 + 0.1 * i, first=50 + i * 10)
+        fake_run(tmp_path, f"m{i}", "maddpg", "A", i, capture=0.1 * i)
+        fake_run(tmp_path, f"rc{i}", "rcmac", "C", i, capture=0.1 * i, first=1 + i)
+        fake_run(tmp_path, f"mc{i}", "maddpg", "C", i, capture=0.5 + 0.1 * i)
+    claims = {c: v for c, _, v in paper_claims(find_runs(tmp_path), {})}
+    assert claims["A: RCMAC's hunters capture more than MADDPG's"] == "**reproduced**"
+    assert claims["C: RCMAC's hunters capture more than MADDPG's"].startswith("**not reproduced**")
+    assert claims["A: RCMAC's first capture in training at episode 60"] == "**reproduced**"
+    assert claims["C: RCMAC's first capture in training at episode 3"] == "**reproduced**"
+    assert claims["more hunters capture earlier (first capture C before B before A)"] \
+        == "**reproduced**"
