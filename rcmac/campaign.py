@@ -205,18 +205,23 @@ def run_state(folder: Path) -> str:
 
 
 def _progress(folder: Path) -> str:
-    """The frames a run has reached, from its last training log row."""
+    """How far a run has got: frames of its budget and minutes, from its last log row."""
     log = folder / "metrics" / "train.csv"
     if not log.exists():
         return ""
     try:
         lines = log.read_text().splitlines()
-        head = lines[0].split(",")
-        last = lines[-1].split(",")
-        row = dict(zip(head, last, strict=False))
-        return f"{float(row['frames']):,.0f} frames, {float(row.get('elapsed_s', 'nan')) / 60:.1f} min"
-    except (IndexError, KeyError, ValueError):
+        row = dict(zip(lines[0].split(","), lines[-1].split(","), strict=False))
+        frames, minutes = float(row["frames"]), float(row.get("elapsed_s", "nan")) / 60
+    except (IndexError, KeyError, ValueError, OSError):
         return ""
+    budget = None
+    try:
+        budget = yaml.safe_load((folder / "config.yaml").read_text())["train"]["max_frames"]
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        pass
+    of = f" of {budget:,} ({frames / budget:.0%})" if isinstance(budget, int) and budget else ""
+    return f"{frames:,.0f}{of} frames, {minutes:.1f} min"
 
 
 def status(campaign: Campaign) -> list[tuple[RunSpec, str, str]]:

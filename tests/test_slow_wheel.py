@@ -39,7 +39,8 @@ def test_wheel_installs_and_trains_evaluates_exports_and_renders(tmp_path):
     wheel = next(dist.glob("rcmac-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     for needed in ("rcmac/conf/config.yaml", "rcmac/conf/eval.yaml", "rcmac/conf/export.yaml",
-                   "rcmac/conf/preset/make_train.yaml", "rcmac/py.typed"):
+                   "rcmac/conf/preset/make_train.yaml", "rcmac/py.typed",
+                   "rcmac/campaigns/comparison.yaml"):
         assert needed in names, needed
     assert any(n.endswith("licenses/LICENSE") for n in names)
     sdist = tarfile.open(next(dist.glob("rcmac-*.tar.gz"))).getnames()
@@ -86,3 +87,5 @@ def test_wheel_installs_and_trains_evaluates_exports_and_renders(tmp_path):
              for c in ("rcmac-train", "rcmac-eval", "rcmac-export")}
     assert all(h.startswith(f"{c}: ") for c, h in helps.items())
     _run([str(bin_ / "rcmac-report"), str(work), "--out", str(work / "report")], work, env)
+    status = _run([str(bin_ / "rcmac-campaign"), "comparison", "--status"], work, env).stdout
+    assert "36 to do of 36 runs" in status  # the shipped campaign file, found by its name
