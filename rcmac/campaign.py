@@ -93,6 +93,8 @@ class Campaign:
     jobs: int = 2
     tournament: dict = field(default_factory=dict)
     spec_path: Path | None = None
+    compact: bool = True          # a finished run keeps its policies, not its replay
+    keep_snapshots: bool = True   # ... and its policy snapshots (the same-wall-time tournament)
 
     def scenarios(self) -> list[str]:
         return list(dict.fromkeys(r.scenario for r in self.runs))
@@ -127,7 +129,7 @@ def load_campaign(path: str | Path, out: str | Path | None = None) -> Campaign:
     if not isinstance(spec, dict):
         raise CampaignError(f"{path}: a mapping with name, algorithms and scenarios")
     unknown = set(spec) - {"name", "out", "jobs", "presets", "overrides", "algorithms",
-                           "scenarios", "tournament"}
+                           "scenarios", "tournament", "compact", "keep_snapshots"}
     if unknown:
         raise CampaignError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}")
     for key in ("name", "algorithms", "scenarios"):
@@ -179,8 +181,12 @@ def load_campaign(path: str | Path, out: str | Path | None = None) -> Campaign:
     tournament = spec.get("tournament") or {}
     if not isinstance(tournament, dict) or set(tournament) - {"games", "start_jitter"}:
         raise CampaignError(f"{path}: tournament: a mapping with games and start_jitter")
+    flags = {k: spec.get(k, True) for k in ("compact", "keep_snapshots")}
+    for k, v in flags.items():
+        if not isinstance(v, bool):
+            raise CampaignError(f"{path}: {k}={v!r}: true or false")
     return Campaign(name=name, out=root, runs=runs, jobs=jobs, tournament=tournament,
-                    spec_path=path)
+                    spec_path=path, **flags)
 
 
 # ----------------------------------------------------------------------------- state
@@ -230,6 +236,35 @@ def status(campaign: Campaign) -> list[tuple[RunSpec, str, str]]:
             for r in campaign.runs for s in [run_state(r.folder)]]
 
 
+def compact(folder: Path, keep_snapshots: bool = True) -> int:
+    """A finished run without what only a resume needs: ``final.pt`` rewritten with the
+    policies alone (as ``best.pt`` is; what evaluation, cross-play and the tournament read),
+    the interval checkpoints and ``latest.pt`` (the replay, about 90 MB each in A) deleted,
+    and the snapshots too unless ``keep_snapshots``. Returns the bytes freed."""
+    import shutil
+
+    import torch
+
+    from rcmac.checkpoint import save_checkpoint
+    from rcmac.training.rundir import run_finished
+
+    if not run_finished(folder):
+        raise CampaignError(f"{folder}: not finished; only a finished run is compacted")
+    ckpt = folder / "checkpoints"
+    before = sum(f.stat().st_size for f in folder.rglob("*") if f.is_file())
+    final = ckpt / "final.pt"
+    state = torch.load(final, map_location="cpu", weights_only=False)
+    if state.get("kind") != "policies":
+        save_checkpoint({"config": state["config"], "kind": "policies",
+                         "algorithms": state["algorithms"], "counters": state["counters"],
+                         "elapsed_s": state.get("elapsed_s")}, final)
+    for f in [*ckpt.glob("ckpt_*.pt"), ckpt / "latest.pt"]:
+        f.unlink(missing_ok=True)
+    if not keep_snapshots:
+        shutil.rmtree(folder / "snapshots", ignore_errors=True)
+    return before - sum(f.stat().st_size for f in folder.rglob("*") if f.is_file())
+
+
 def _aside(folder: Path) -> Path:
     for n in itertools.count(1):
         dst = folder.with_name(f"{folder.name}.aborted-{n}")
@@ -258,8 +293,8 @@ class _Pool:
     """At most ``jobs`` rcmac-train processes at once; SIGTERM/SIGINT stop them all (each
     checkpoints before it exits, so the next call resumes it)."""
 
-    def __init__(self, jobs: int, logs: Path):
-        self.jobs, self.logs = jobs, logs
+    def __init__(self, jobs: int, logs: Path, after=None):
+        self.jobs, self.logs, self.after = jobs, logs, after
         self.live: dict[subprocess.Popen, tuple[RunSpec, float]] = {}
         self.failed: list[tuple[RunSpec, int]] = []
         self.done: list[RunSpec] = []
@@ -288,6 +323,8 @@ class _Pool:
                 took = (time.time() - t0) / 60
                 if rc == 0 and run_state(run.folder) == FINISHED:
                     self.done.append(run)
+                    if self.after is not None:
+                        self.after(run)
                     print(f"[{time.strftime('%H:%M:%S')}] {run.name} finished ({took:.1f} min)",
                           flush=True)
                 else:
@@ -310,7 +347,13 @@ def run_campaign(campaign: Campaign, jobs: int | None = None,
                  only: set[str] | None = None) -> int:
     """Bring every run of ``campaign`` (of the scenarios in ``only``) to finished; return the
     number that failed."""
-    pool = _Pool(jobs or campaign.jobs, campaign.out / "logs")
+    def after(run: RunSpec) -> None:
+        if campaign.compact:
+            freed = compact(run.folder, campaign.keep_snapshots)
+            print(f"  {run.name}: compacted ({freed / 2**20:.0f} MB of resume checkpoints "
+                  "removed; final.pt keeps the policies)", flush=True)
+
+    pool = _Pool(jobs or campaign.jobs, campaign.out / "logs", after)
     pending = [r for r in campaign.runs if only is None or r.scenario in only]
     previous = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
 
@@ -372,6 +415,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--list", action="store_true", help="print each run's command; run nothing")
     p.add_argument("--task", type=int, help="bring the run with this index forward, alone")
     p.add_argument("--slurm", action="store_true", help="print the sbatch command for a cluster")
+    p.add_argument("--compact", action="store_true",
+                   help="compact every finished run now (done after each run by default)")
     p.add_argument("--no-report", action="store_true",
                    help="do not play the tournament and write the report at the end")
     args = p.parse_args(argv)
@@ -398,6 +443,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.slurm:
         print(slurm_command(campaign, args.spec))
         return 0
+    if args.compact:
+        for r in campaign.runs:
+            if run_state(r.folder) == FINISHED:
+                freed = compact(r.folder, campaign.keep_snapshots)
+                print(f"{r.name}: {freed / 2**20:.0f} MB freed")
+        return 0
     if args.task is not None:
         if not 0 <= args.task < len(campaign.runs):
             print(f"rcmac-campaign: --task {args.task}: the campaign has runs 0 to "
@@ -409,7 +460,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{run.name}: {run_state(run.folder)}; nothing to do")
             return 0
         print(f"{run.name}: {shlex.join(cmd)}", flush=True)
-        return subprocess.call(cmd)
+        rc = subprocess.call(cmd)
+        if rc == 0 and campaign.compact and run_state(run.folder) == FINISHED:
+            compact(run.folder, campaign.keep_snapshots)
+        return rc
     t0 = time.time()
     only = set(args.only) if args.only else None
     failed = run_campaign(campaign, args.jobs, only)

@@ -560,14 +560,61 @@ def _tournament_markdown(root: Path, tournaments: dict[str, dict[str, dict]]) ->
     return md
 
 
+PANEL_CELLS = ("hunters_vs_straight@0", "hunters_vs_potential@0", "hunters_vs_evasive@0",
+               "evader_vs_intercept@0", "evader_vs_pursuit@0")
+
+
+def panel_at(r: Run, seconds: float) -> dict | None:
+    """The run's last panel during training taken at most ``seconds`` into training."""
+    rows = [row for row in training_panel(r) if row.get("elapsed_s", math.inf) <= seconds]
+    return rows[-1] if rows else None
+
+
+def _walltime_markdown(runs: list[Run]) -> list[str]:
+    """The same-wall-time table: every run's panel during training at the training time of
+    its scenario's fastest run (docs/results.md#budgets)."""
+    md = []
+    for s in SCENARIOS:
+        sel = [r for r in _by(runs, scenario=s) if r.summary.get("training_wall_time_s")]
+        if len({r.label for r in sel}) < 2 or not any(training_panel(r) for r in sel):
+            continue
+        t = min(float(r.summary["training_wall_time_s"]) for r in sel)
+        if not md:
+            md += ["## The same wall time: the panel during training", "",
+                   "Each run's fixed-opponent panel during training (every "
+                   "`train.panel_every_min`, `train.panel_episodes` games per cell, at the "
+                   "fixed start), the last one taken no later than the training time of the "
+                   "scenario's fastest run: every algorithm after the same minutes of "
+                   "training. Capture rates, mean over seeds [95% t interval] and each seed; "
+                   "hunters want them high, the evader low.", ""]
+        md += [f"### {s}: after {t / 60:.1f} min of training", "",
+               "| algorithm | frames then | " + " | ".join(c.replace("_", " ") for c in
+                                                        PANEL_CELLS) + " |",
+               "|---|---|" + "---|" * len(PANEL_CELLS)]
+        for lab in _label_order({r.label for r in sel}):
+            rs = sorted(_by(sel, label=lab), key=lambda r: r.seed)
+            rows = [panel_at(r, t) for r in rs]
+            frames = [row["frames"] for row in rows if row]
+            cells = []
+            for c in PANEL_CELLS:
+                vals = [row.get(c, {}).get("capture_rate") if row else None for row in rows]
+                ci = mean_ci(vals, bounds=RATE)
+                cells.append(ci.format("{:.0%}") + " (" + ", ".join(
+                    "-" if v is None else f"{v:.0%}" for v in vals) + ")")
+            md.append(f"| {lab} | {', '.join(f'{f:.3g}' for f in frames) or '-'} | "
+                      + " | ".join(cells) + " |")
+        md.append("")
+    return md
+
+
 # --------------------------------------------------------------------- paper's claims
 #: the paper's first capture in training (episode), per scenario (Section 5)
 PAPER_FIRST_CAPTURE = {"A": 60, "B": 21, "C": 3}
 
 
 def frames_to_model_convergence(r: Run, group: str = "hunters") -> float | None:
-    """Frames until the group's model of its opponents' actions (RCMAC's rho, MADDPG's
-    inferred policies) first came within twice its final error (the median of the last
+    """Frames from which on the group's model of its opponents' actions (RCMAC's rho,
+    MADDPG's inferred policies) stayed within twice its final error (the median of the last
     quarter of training's logged MSE); None without the log."""
     lg = r.log()
     key = f"{group}/competitor_opponent_mse"
@@ -578,8 +625,9 @@ def frames_to_model_convergence(r: Run, group: str = "hunters") -> float | None:
     if len(mse) < 8:
         return None
     final = float(np.median(mse[-max(2, len(mse) // 4):]))
-    hit = np.flatnonzero(mse <= 2 * final)
-    return float(frames[hit[0]]) if len(hit) else None
+    above = np.flatnonzero(mse > 2 * final)  # settled: within twice it from then on
+    i = 0 if len(above) == 0 else int(above[-1]) + 1
+    return float(frames[i]) if i < len(frames) else None
 
 
 def _verdict(p) -> str:
@@ -658,8 +706,8 @@ def paper_claims(runs: list[Run], tournaments: dict[str, dict[str, dict]],
     y = [per_seed(baseline, s, frames_to_model_convergence) for s in scen]
     p = probability_of_improvement([[-v for v in a] for a in x], [[-v for v in b] for b in y])
     out.append(("RCMAC's competitor model converges earlier than MADDPG's inferred policies",
-                "frames until the hunters' model of the evader's action came within twice "
-                "its final error: " + "; ".join(
+                "frames from which on the hunters' model of the evader's action stayed within "
+                "twice its final error: " + "; ".join(
                     f"{s} RCMAC {seeds_text(a, '{:.3g}')} vs MADDPG {seeds_text(b, '{:.3g}')}"
                     for s, a, b in zip(scen, x, y, strict=True)) +
                 f"; P(RCMAC earlier) {p.format('{:.2f}')}", _verdict(p)))
@@ -777,6 +825,7 @@ def write_report(root: str | Path, out: str | Path | None = None,
     for name, f in figs.items():
         if f is not None:
             md += [f"![{name}]({f.name})", ""]
+    md += _walltime_markdown(runs)
     tournaments = read_tournaments(root)
     md += _tournament_markdown(root, tournaments)
     if {"rcmac", "maddpg"} <= set(labels):

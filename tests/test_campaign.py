@@ -150,6 +150,13 @@ def test_a_killed_campaign_resumes_its_runs_and_skips_finished_ones(tmp_path):
         assert run_state(r.folder) == FINISHED
         assert "resume=" in (out / "logs" / f"a_{r.algorithm}_seed0.log").read_text()
         assert _frames(r.folder) >= 400
+        # compacted: the policies kept, the resume checkpoints (the replay) gone
+        import torch
+
+        assert not (r.folder / "checkpoints" / "latest.pt").exists()
+        assert not list((r.folder / "checkpoints").glob("ckpt_*.pt"))
+        final = torch.load(r.folder / "checkpoints" / "final.pt", weights_only=False)
+        assert final["kind"] == "policies" and set(final["algorithms"]) == {"hunters", "evader"}
     third = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
     assert third.returncode == 0 and "starts (pid" not in third.stdout and "resumes (pid" not in third.stdout
     assert "2 finished of 2 runs" in third.stdout
