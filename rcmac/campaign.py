@@ -265,6 +265,57 @@ def compact(folder: Path, keep_snapshots: bool = True) -> int:
     return before - sum(f.stat().st_size for f in folder.rglob("*") if f.is_file())
 
 
+#: what an archived run keeps: everything the report, the tournament and a skip read
+ARCHIVED = ("config.yaml", "eval/summary.json", "eval/panel.json", "eval/episodes.csv",
+            "metrics/episodes.csv", "metrics/train.csv", "metrics/panel.jsonl",
+            "metrics/train_summary.json", "checkpoints/final.pt")
+
+
+def archive(campaign: Campaign, dest: Path) -> list[str]:
+    """Copy every finished run's results (numbers, logs, ``final.pt``'s policies, about
+    1 MB a run in A) to ``dest`` in the campaign's layout: a folder small enough to keep
+    (commit, copy to another machine) that :func:`restore` puts back."""
+    import shutil
+
+    done = []
+    for r in campaign.runs:
+        if run_state(r.folder) != FINISHED:
+            continue
+        if not _compacted(r.folder):
+            compact(r.folder, campaign.keep_snapshots)
+        target = Path(dest) / r.scenario / r.algorithm / f"seed{r.seed}"
+        for name in ARCHIVED:
+            src = r.folder / name
+            if src.exists():
+                (target / name).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(src, target / name)
+        done.append(r.name)
+    return done
+
+
+def restore(campaign: Campaign, src: Path) -> list[str]:
+    """Put archived runs back into the campaign's folder where it has none of them (an
+    archived run is finished: the next call skips it); returns the runs restored."""
+    import shutil
+
+    back = []
+    for r in campaign.runs:
+        archived = Path(src) / r.scenario / r.algorithm / f"seed{r.seed}"
+        if not archived.is_dir() or r.folder.exists():
+            continue
+        from rcmac.training.rundir import run_finished
+
+        if not run_finished(archived):
+            continue
+        shutil.copytree(archived, r.folder)
+        back.append(r.name)
+    return back
+
+
+def _compacted(folder: Path) -> bool:
+    return not (folder / "checkpoints" / "latest.pt").exists()
+
+
 def _aside(folder: Path) -> Path:
     for n in itertools.count(1):
         dst = folder.with_name(f"{folder.name}.aborted-{n}")
@@ -417,6 +468,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--slurm", action="store_true", help="print the sbatch command for a cluster")
     p.add_argument("--compact", action="store_true",
                    help="compact every finished run now (done after each run by default)")
+    p.add_argument("--archive", metavar="DIR",
+                   help="copy the finished runs' results and policies to DIR (small: keep it)")
+    p.add_argument("--restore", metavar="DIR",
+                   help="put the runs archived in DIR back, where the campaign has none")
     p.add_argument("--no-report", action="store_true",
                    help="do not play the tournament and write the report at the end")
     args = p.parse_args(argv)
@@ -442,6 +497,15 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.slurm:
         print(slurm_command(campaign, args.spec))
+        return 0
+    if args.archive:
+        done = archive(campaign, Path(args.archive))
+        print(f"archived {len(done)} finished runs to {args.archive}")
+        return 0
+    if args.restore:
+        back = restore(campaign, Path(args.restore))
+        print(f"restored {len(back)} runs from {args.restore}" +
+              (f": {', '.join(back)}" if back else ""))
         return 0
     if args.compact:
         for r in campaign.runs:

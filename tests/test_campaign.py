@@ -177,6 +177,18 @@ def test_a_killed_campaign_resumes_its_runs_and_skips_finished_ones(tmp_path):
     md = write_report(out).read_text()
     assert "## Tournament" in md and "| hunters \\ evader | rcmac | masac | scripted" in md
 
+    # archived (small), then restored into a fresh folder: finished there, nothing to run
+    from rcmac.campaign import archive, restore
+
+    assert archive(c, tmp_path / "kept") == ["a/rcmac/seed0", "a/masac/seed0"]
+    size = sum(f.stat().st_size for f in (tmp_path / "kept").rglob("*") if f.is_file())
+    assert not list((tmp_path / "kept").rglob("latest.pt")) and size < 5 * 2**20
+    fresh = load_campaign(spec, out=tmp_path / "fresh")
+    assert restore(fresh, tmp_path / "kept") == ["a/rcmac/seed0", "a/masac/seed0"]
+    assert [run_state(r.folder) for r in fresh.runs] == [FINISHED, FINISHED]
+    assert restore(fresh, tmp_path / "kept") == []  # never over a run already there
+    assert write_report(tmp_path / "fresh").read_text().startswith("# Results: 2 runs under")
+
 
 def test_iqm_is_the_mean_of_the_middle_half():
     assert iqm([0, 1, 2, 3, 4, 5, 6, 100]) == pytest.approx(3.5)  # 2, 3, 4, 5
