@@ -35,12 +35,6 @@ from pathlib import Path
 
 import yaml
 
-#: the keys a resumed run takes from the campaign file (of those ``rcmac.cli.RESUMABLE``
-#: allows): a budget or evaluation changed in the file applies to the runs not yet finished
-_RESUME_KEYS = ("train.episodes", "train.max_frames", "train.max_minutes", "train.progress",
-                "eval.", "logger.mode")
-
-
 #: the campaign files shipped with the package (``rcmac-campaign NAME`` reads NAME.yaml)
 CAMPAIGNS = Path(__file__).resolve().parent / "campaigns"
 
@@ -69,11 +63,15 @@ class RunSpec:
                 f"hydra.run.dir={self.folder}"]
 
     def resume_command(self) -> list[str]:
-        """``rcmac-train resume=DIR`` with the campaign's budget and evaluation keys (a
-        resumed run keeps the rest of its own config)."""
+        """``rcmac-train resume=DIR`` with the campaign's overrides that a resume may change
+        (``rcmac.cli.RESUMABLE``: the budget, evaluation and logging; a budget changed in the
+        file applies to the runs not yet finished); a resumed run keeps the rest of its own
+        config."""
+        from rcmac.cli import RESUMABLE
+
         keep = [o for o in self.overrides
                 if any(_key(o) == k or (k.endswith(".") and _key(o).startswith(k))
-                       for k in _RESUME_KEYS)]
+                       for k in RESUMABLE)]
         scratch = self.folder.parent / f".{self.folder.name}.resume"
         return [sys.executable, "-m", "rcmac.train", f"resume={self.folder}", *keep,
                 f"hydra.run.dir={scratch}"]
