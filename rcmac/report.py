@@ -121,7 +121,9 @@ def find_runs(root: str | Path, problems: list[str] | None = None) -> list[Run]:
     """Every finished run folder under ``root`` (``config.yaml`` + ``eval/summary.json``).
 
     A folder that cannot be read is skipped with a warning naming the file, an unfinished
-    one (``config.yaml`` but no ``eval/summary.json``) is listed; both go to ``problems``.
+    one (``config.yaml`` but no ``eval/summary.json``, or only the partial one the test
+    games write before the scripted opponents and the panel) is listed; both go to
+    ``problems``.
     """
     import warnings
 
@@ -139,9 +141,16 @@ def find_runs(root: str | Path, problems: list[str] | None = None) -> list[Run]:
                             f"finish it with rcmac-train resume={path}")
             continue
         try:
-            runs.append(_read_run(path))
+            run = _read_run(path)
         except ValueError as err:
             problems.append(f"{err}: run skipped")
+            continue
+        if "training_wall_time_s" not in run.summary:  # the test games' first write only
+            problems.append(f"{path}: unfinished (eval/summary.json is the test games' "
+                            "partial one: the run stopped before its scripted opponents and "
+                            f"panel): not included; finish it with rcmac-train resume={path}")
+            continue
+        runs.append(run)
     for p in problems:
         warnings.warn(p, stacklevel=2)
     return _separate_experiments(runs, problems)

@@ -395,6 +395,10 @@ def test_report_names_bad_folders_lists_unfinished_ones_and_never_pools_configs(
     (bad_yaml / "config.yaml").write_text("seed: [1,\n  scenario: {")
     unfinished = fake_run(root, "unfinished", "rcmac", "A", 9, capture=0.5)
     (unfinished / "eval" / "summary.json").unlink()
+    partial = fake_run(root, "partial", "rcmac", "A", 10, capture=0.5)  # killed in its panel
+    summary = json.loads((partial / "eval" / "summary.json").read_text())
+    del summary["training_wall_time_s"]
+    (partial / "eval" / "summary.json").write_text(json.dumps(summary))
 
     assert main([str(root)]) == 0
     err = capsys.readouterr().err
@@ -402,6 +406,7 @@ def test_report_names_bad_folders_lists_unfinished_ones_and_never_pools_configs(
         assert f"{root / name / 'eval' / 'summary.json'}: " in err
     assert f"{bad_yaml / 'config.yaml'}: unreadable" in err
     assert f"{unfinished}: unfinished" in err
+    assert f"{partial}: unfinished (eval/summary.json is the test games' partial one" in err
     assert f"{again}: the same config and seed 0" in err
     md = (root / "report" / "report.md").read_text()
     assert "## Not included" in md and f"{unfinished}: unfinished" in md

@@ -25,6 +25,7 @@ def fake_run(root, name, algo, scenario, seed, capture, first=None, episodes=120
         "capture_rate": capture, "escape_rate": 1 - capture, "collision_rate": 0.0,
         "timeout_rate": 0.0, "mean_steps_to_capture": 300.0 if capture else None,
         "first_capture_episode_training": first, "training_episodes": episodes,
+        "training_wall_time_s": 60.0,
         "hunters_reward_per_step": 0.1, "evader_reward_per_step": -0.1,
         "vs_scripted": {"hunters_vs_straight": {"capture_rate": 0.5}}}))
     (run / "metrics" / "train_summary.json").write_text(json.dumps({"frames": 1000,
