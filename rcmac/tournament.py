@@ -133,27 +133,15 @@ def summarize(result: dict, hunters: list, evaders: list) -> dict:
 
 
 def plot_algorithms(summary: dict, path: Path, title: str) -> Path:
-    from matplotlib.figure import Figure
+    """The algorithm matrix as a heatmap, each cell with its block's game value."""
+    from rcmac.evaluation.crossplay import capture_heatmap
 
     m = np.asarray(summary["algorithm_capture_rate"])
     v = np.asarray(summary["algorithm_game_value"])
-    fig = Figure(figsize=(2.0 + 1.3 * m.shape[1], 1.4 + 0.6 * m.shape[0]))
-    ax = fig.subplots()
-    im = ax.imshow(m, vmin=0, vmax=1, cmap="viridis", aspect="auto")
-    for (i, j), x in np.ndenumerate(m):
-        ax.text(j, i, f"{x:.0%}\n(value {v[i, j]:.0%})", ha="center", va="center",
-                color="w" if x < 0.6 else "k", fontsize=7)
-    ax.set_xticks(range(m.shape[1]), summary["evader_algorithms"], rotation=25, ha="right",
-                  fontsize=8)
-    ax.set_yticks(range(m.shape[0]), summary["hunter_algorithms"], fontsize=8)
-    ax.set_xlabel("evader")
-    ax.set_ylabel("hunters")
-    ax.set_title(title, fontsize=9)
-    fig.colorbar(im, ax=ax, fraction=0.04)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    return path
+    text = [[f"{m[i, j]:.0%}\n(value {v[i, j]:.0%})" for j in range(m.shape[1])]
+            for i in range(m.shape[0])]
+    return capture_heatmap(m, summary["hunter_algorithms"], summary["evader_algorithms"],
+                           title, path, text=text, cell=(1.3, 0.6), fontsize=8)
 
 
 def play_tournament(campaign, scenario: str, budget: str = "final", games: int | None = None,

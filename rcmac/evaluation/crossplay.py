@@ -158,8 +158,6 @@ def crossplay(hunters: Sequence[str], evaders: Sequence[str], *, games: int = 10
 
 def write_crossplay(result: dict, out: Path) -> Path:
     """``crossplay.json``, ``crossplay.csv`` and ``crossplay.png`` in ``out``."""
-    from matplotlib.figure import Figure  # no pyplot: the user's backend stays as it is
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "crossplay.json").write_text(json.dumps(result, indent=2))
@@ -168,21 +166,34 @@ def write_crossplay(result: dict, out: Path) -> Path:
         w.writerow(["hunters \\ evader", *result["evaders"]])
         for name, row in zip(result["hunters"], result["capture_rate"], strict=True):
             w.writerow([name, *(f"{v:.4f}" for v in row)])
-    m = np.asarray(result["capture_rate"])
-    fig = Figure(figsize=(1.2 + 1.1 * m.shape[1], 1.0 + 0.5 * m.shape[0]))
+    capture_heatmap(np.asarray(result["capture_rate"]), result["hunters"], result["evaders"],
+                    f"capture rate, {result['games_per_cell']} games per cell; game value "
+                    f"{result['game_value']:.0%}", out / "crossplay.png")
+    return out
+
+
+def capture_heatmap(m: np.ndarray, rows: Sequence[str], cols: Sequence[str], title: str,
+                    path: Path, text: Sequence[Sequence[str]] | None = None,
+                    cell: tuple[float, float] = (1.1, 0.5), fontsize: int = 8) -> Path:
+    """A capture-rate matrix (rows hunters, columns evaders) as a heatmap in ``path``, each
+    cell showing ``text[i][j]`` (default: its rate)."""
+    from matplotlib.figure import Figure  # no pyplot: the user's backend stays as it is
+
+    fig = Figure(figsize=(1.2 + cell[0] * m.shape[1], 1.0 + cell[1] * m.shape[0]))
     ax = fig.subplots()
     im = ax.imshow(m, vmin=0, vmax=1, cmap="viridis", aspect="auto")
     for (i, j), v in np.ndenumerate(m):
-        ax.text(j, i, f"{v:.0%}", ha="center", va="center",
-                color="w" if v < 0.6 else "k", fontsize=8)
-    ax.set_xticks(range(m.shape[1]), result["evaders"], rotation=30, ha="right", fontsize=7)
-    ax.set_yticks(range(m.shape[0]), result["hunters"], fontsize=7)
-    ax.set_title(f"capture rate, {result['games_per_cell']} games per cell; game value "
-                 f"{result['game_value']:.0%}", fontsize=9)
+        ax.text(j, i, f"{v:.0%}" if text is None else text[i][j], ha="center", va="center",
+                color="w" if v < 0.6 else "k", fontsize=fontsize)
+    ax.set_xticks(range(m.shape[1]), cols, rotation=30, ha="right", fontsize=fontsize - 1)
+    ax.set_yticks(range(m.shape[0]), rows, fontsize=fontsize - 1)
+    ax.set(xlabel="evader", ylabel="hunters")
+    ax.set_title(title, fontsize=9)
     fig.colorbar(im, ax=ax, fraction=0.04)
     fig.tight_layout()
-    fig.savefig(out / "crossplay.png", dpi=120)
-    return out
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    return Path(path)
 
 
 def main(argv: list[str] | None = None) -> int:
