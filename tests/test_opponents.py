@@ -184,3 +184,77 @@ def test_learn_from_starts_a_group_late(tmp_path):
     trainer.counters["frames"] = 400
     assert trainer.learning_now() == ["hunters", "evader"]
     trainer.release_run_dir()
+
+
+def _episode(outcome, evader_member, index=1):
+    from rcmac.evaluation.metrics import Episode
+
+    return Episode(index=index, outcome=int(outcome), steps=10, hunters_reward=0.0,
+                   evader_reward=0.0, evader_member=evader_member)
+
+
+def test_prioritized_play_gives_the_scripted_share_to_the_players_that_win():
+    from rcmac.envs.rules import Outcome
+
+    env = AUVHuntEnv("A", num_envs=16, seed=0)
+    learner = EVADER_POLICIES["potential"].from_env(env)
+    policies = {"hunters": make_scripted_policy(env).policies["hunters"], "evader": learner}
+    play = {"evader": PlayConfig(current=0.5, scripted={"straight": 0.25, "evasive": 0.25},
+                                 prioritize=2.0, window=50)}
+    pool = OpponentPool(policies, play, env, pool_size=0, seed=0)
+    group = pool.groups["evader"]
+    assert group.names == ["current", "straight", "evasive"]
+    assert group.policy.weights.tolist() == [0.5, 0.25, 0.25]  # no games yet: as configured
+    # the hunters catch the straight evader (member 1) in every game, the evasive (2) in none
+    games = [_episode(Outcome.CAPTURED, 1, i) for i in range(40)]
+    games += [_episode(Outcome.ESCAPED, 2, i) for i in range(40)]
+    games += [_episode(Outcome.CAPTURED, None)]  # a game without a mixture member: ignored
+    pool.record(games)
+    current, straight, evasive = group.policy.weights.tolist()
+    # win rates 1/42 and 41/42, squared: the evasive evader gets nearly all the share
+    assert current == pytest.approx(0.5)
+    assert straight + evasive == pytest.approx(0.5)
+    assert evasive / straight == pytest.approx((41 / 1) ** 2, rel=1e-5)
+    m = pool.metrics()
+    assert m["play/evader/straight_won"] == 0.0 and m["play/evader/evasive_won"] == 1.0
+    assert m["play/evader/evasive_share"] == pytest.approx(evasive)
+    # the window (50) forgets: the straight evader now escapes 50 games in a row
+    pool.record([_episode(Outcome.TIMEOUT, 1, i) for i in range(50)])
+    w = group.policy.weights.tolist()
+    assert w[1] / w[2] == pytest.approx(((51 / 52) / (41 / 42)) ** 2, rel=1e-5)
+    other = OpponentPool(policies, play, env, pool_size=0, seed=0)
+    other.load_state_dict(pool.state_dict())  # an exact resume keeps the results
+    assert other.groups["evader"].policy.weights.tolist() == group.policy.weights.tolist()
+    # without prioritize the shares stay as configured; results are still logged
+    plain = OpponentPool(policies, {"evader": PlayConfig(current=0.5, scripted={
+        "straight": 0.25, "evasive": 0.25})}, env, pool_size=0, seed=0)
+    plain.record(games)
+    assert plain.groups["evader"].policy.weights.tolist() == [0.5, 0.25, 0.25]
+    assert plain.metrics()["play/evader/evasive_won"] == 1.0
+    with pytest.raises(ValueError, match="prioritize"):
+        PlayConfig(prioritize=-1.0)
+    with pytest.raises(ValueError, match="window"):
+        PlayConfig(window=0)
+
+
+def test_training_games_are_credited_to_the_member_that_played_them(tmp_path):
+    """The collected batch names each game's member; the episodes and train.csv carry it."""
+    import csv
+
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.max_frames=6000", "env.game.max_steps=40",
+                      "+train.play.evader={current:0.0,scripted:{straight:0.5,evasive:0.5},"
+                      "prioritize:1.0}")
+    trainer = Trainer(cfg)
+    trainer.train()
+    episodes = trainer.tracker.episodes
+    assert episodes and {e.evader_member for e in episodes} == {1, 2}
+    assert all(e.hunters_member is None for e in episodes)  # the hunters play alone
+    group = trainer.opponents.groups["evader"]
+    assert sum(len(r) for r in group.results) == len(episodes)
+    with (trainer.run_dir / "metrics" / "train.csv").open() as f:
+        row = list(csv.DictReader(f))[-1]
+    assert {"play/evader/straight_won", "play/evader/evasive_share"} <= set(row)
+    with (trainer.run_dir / "metrics" / "episodes.csv").open() as f:
+        assert {r["evader_member"] for r in csv.DictReader(f)} == {"1", "2"}

@@ -32,6 +32,10 @@ class Episode:
     # steps in which the hunters' separation shield changed an action (docs/game.md#shield);
     # None where the game has no shield
     shielded_steps: int | None = None
+    # which member of each group's opponent mixture played the game (training games with
+    # train.play; rcmac.policies.MixturePolicy); None where the group plays alone
+    hunters_member: int | None = None
+    evader_member: int | None = None
 
     @property
     def captured(self) -> bool:
@@ -62,6 +66,8 @@ class EpisodeTracker:
             outcome = nxt.get("outcome").squeeze(-1).cpu()
             steps = nxt.get("step_count").squeeze(-1).cpu()
             c = {g: cums[g].cpu() for g in GROUPS}
+            members = {g: batch.get(f"{g}_member").cpu() for g in GROUPS
+                       if f"{g}_member" in batch.keys()}
             offset = {g: torch.zeros(self.num_envs) for g in GROUPS}
             for b, t in events:
                 rewards = {}
@@ -72,6 +78,7 @@ class EpisodeTracker:
                     index=len(self.episodes) + len(new) + 1, outcome=int(outcome[b, t]),
                     steps=int(steps[b, t]), hunters_reward=rewards["hunters"],
                     evader_reward=rewards["evader"],
+                    **{f"{g}_member": int(m[b, t]) for g, m in members.items()},
                 ))
             for g in GROUPS:
                 self._sums[g] = cums[g][:, -1] - offset[g].to(cums[g].device)

@@ -4,7 +4,10 @@ snapshots, scripted players), inside one batched env and one collector batch.
 Every member acts on the whole batch (a loop over members, never over games) and each
 game keeps the action of its own member; games that start (``step_count == 0``) draw a
 member anew from ``weights``. Member 0 is the group's own learner when it has one: keys
-it writes beside the action (RCMAC's predicted ``â_-i``) are kept for every game.
+it writes beside the action (RCMAC's predicted ``â_-i``) are kept for every game. Each
+step's root holds ``"<group>_member"`` (``[B]``, long): the member that played each game,
+so that finished games can be told apart by who played them (the training games' results
+per opponent, docs/training.md#opponents).
 """
 
 from __future__ import annotations
@@ -38,9 +41,11 @@ class MixturePolicy(TensorDictModuleBase):
         self.group = group
         self.members = nn.ModuleList(members)
         self.action_key = (group, "action")
+        self.member_key = member_key(group)
         self.in_keys = list(dict.fromkeys(
             ["step_count", *[k for m in members for k in m.in_keys]]))
-        self.out_keys = list(dict.fromkeys(k for m in members for k in m.out_keys))
+        self.out_keys = list(dict.fromkeys([*(k for m in members for k in m.out_keys),
+                                            self.member_key]))
         self.generator = generator
         self.weights = None
         self.set_weights(weights)
@@ -75,7 +80,9 @@ class MixturePolicy(TensorDictModuleBase):
         if steps is not None:
             self.draw(steps.reshape(-1) == 0)
         if len(self.members) == 1:
-            return self.members[0](tensordict)
+            out = self.members[0](tensordict)
+            out.set(self.member_key, self.assignment.clone().view(out.batch_size))
+            return out
         actions = []
         first = None
         for k, member in enumerate(self.members):
@@ -87,4 +94,10 @@ class MixturePolicy(TensorDictModuleBase):
         idx = self.assignment.view(1, -1, *([1] * (stacked.dim() - 2))).expand(
             1, *stacked.shape[1:])
         first.set(self.action_key, stacked.gather(0, idx)[0])
+        first.set(self.member_key, self.assignment.clone().view(first.batch_size))
         return first
+
+
+def member_key(group: str) -> str:
+    """The root key where a :class:`MixturePolicy` of ``group`` writes each game's member."""
+    return f"{group}_member"

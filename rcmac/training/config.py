@@ -30,6 +30,11 @@ class PlayConfig:
     current: float = 1.0
     pool: float = 0.0  # uniform over the group's snapshots (train.snapshot_every_*)
     scripted: dict[str, float] = field(default_factory=dict)  # e.g. {straight: 0.2}
+    # prioritized opponents: the scripted share goes to each scripted player in proportion
+    # to its configured share x (its win rate over its last `window` games)^prioritize; so
+    # the players the learners lose to play more often (0: the configured shares throughout)
+    prioritize: float = 0.0
+    window: int = 100
 
     def __post_init__(self):
         shares = {"current": self.current, "pool": self.pool, **self.scripted}
@@ -38,6 +43,11 @@ class PlayConfig:
                 raise ValueError(f"{k}={v}: a share must be a finite number >= 0")
         if sum(shares.values()) <= 0:
             raise ValueError("the shares are all 0: give current, pool or scripted a share")
+        if not (isinstance(self.prioritize, (int, float)) and 0 <= self.prioritize < 100):
+            raise ValueError(f"prioritize={self.prioritize}: an exponent >= 0 (0 = off; 1 or 2 "
+                             "is usual)")
+        if not (isinstance(self.window, int) and self.window >= 1):
+            raise ValueError(f"window={self.window}: a number of games >= 1")
 
 
 @dataclass

@@ -6,16 +6,25 @@ members are its current policy, the scripted players named there, and ``pool_siz
 that hold frozen copies of its policy, filled by :meth:`OpponentPool.snapshot`. A slot's
 share is the pool's share split over the filled slots. The learners' replays keep every
 game (the critics see the actions actually played, so off-policy learning is sound).
+
+Every finished training game is credited to the member that played it
+(:meth:`OpponentPool.record`): each member's win rate over its last ``window`` games is
+logged, and with ``prioritize`` > 0 the scripted share is re-split towards the scripted
+players that win most against the learners (prioritized opponent sampling, as in
+AlphaStar's prioritized fictitious self-play, Vinyals et al. 2019).
 """
 
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
+from collections import deque
+from collections.abc import Mapping, Sequence
 
 import torch
 from tensordict.nn import TensorDictModuleBase
 
+from rcmac.envs.rules import Outcome
+from rcmac.evaluation.metrics import Episode
 from rcmac.policies import (
     SCRIPTED_POLICIES,
     GuideLabel,
@@ -43,14 +52,53 @@ class GroupPlay:
         self.policy = MixturePolicy(group, members, num_envs=env.num_envs,
                                     generator=generator, device=env.device)
         self.current = policy
+        # member k's name (the pool's slots share one) and its last results (1 = it won)
+        self.names = ["current", *self.scripted, *("pool" for _ in self.slots)]
+        self.results = [deque(maxlen=play.window) for _ in self.names]
         self._reweigh()
+
+    def scripted_shares(self) -> list[float]:
+        """The scripted players' shares now: as configured, or with ``prioritize`` the
+        scripted share re-split by configured share x (win rate)^prioritize, the win rate
+        over each player's last ``window`` games with one win and one loss added (1/2 before
+        any game)."""
+        base = [float(self.play.scripted[s]) for s in self.scripted]
+        if not self.play.prioritize or not base:
+            return base
+        wins = [(sum(r) + 1) / (len(r) + 2) for r in self.results[1:1 + len(base)]]
+        weight = [b * w ** self.play.prioritize for b, w in zip(base, wins, strict=True)]
+        return [sum(base) * w / sum(weight) for w in weight]
 
     def _reweigh(self) -> None:
         n = min(self.filled, len(self.slots))
         pool = [self.play.pool / n if i < n else 0.0 for i in range(len(self.slots))]
         current = self.play.current + (self.play.pool if n == 0 else 0.0)  # empty pool
-        self.policy.set_weights([current, *(self.play.scripted[s] for s in self.scripted),
-                                 *pool])
+        self.policy.set_weights([current, *self.scripted_shares(), *pool])
+
+    def record(self, episodes: Sequence[Episode]) -> None:
+        """Credit each finished game to the member of this group that played it: the
+        hunters' member wins a capture, the evader's every other end."""
+        member = f"{self.group}_member"
+        for e in episodes:
+            k = getattr(e, member)
+            if k is None:
+                continue
+            captured = e.outcome == int(Outcome.CAPTURED)
+            self.results[k].append(int(captured == (self.group == "hunters")))
+        if self.play.prioritize and episodes:
+            self._reweigh()
+
+    def metrics(self) -> dict[str, float]:
+        """Each named member's win rate over its recent games and its share now."""
+        out: dict[str, float] = {}
+        weights = self.policy.weights.tolist()
+        for name in dict.fromkeys(self.names):
+            ks = [k for k, n in enumerate(self.names) if n == name]
+            games = [x for k in ks for x in self.results[k]]
+            if games:
+                out[f"play/{self.group}/{name}_won"] = sum(games) / len(games)
+            out[f"play/{self.group}/{name}_share"] = sum(weights[k] for k in ks)
+        return out
 
     def snapshot(self) -> None:
         if not self.slots:
@@ -61,13 +109,17 @@ class GroupPlay:
 
     def state_dict(self) -> dict:
         return {"filled": self.filled, "assignment": self.policy.assignment.clone(),
-                "slots": [s.state_dict() for s in self.slots]}
+                "slots": [s.state_dict() for s in self.slots],
+                "results": [list(r) for r in self.results]}
 
     def load_state_dict(self, state: Mapping) -> None:
         self.filled = int(state["filled"])
         self.policy.assignment = state["assignment"].to(self.policy.assignment.device).clone()
         for slot, sd in zip(self.slots, state["slots"], strict=True):
             slot.load_state_dict(sd)
+        for r, saved in zip(self.results, state.get("results", []), strict=False):
+            r.clear()
+            r.extend(saved)  # (checkpoints before results were kept: start empty)
         self._reweigh()
 
 
@@ -100,6 +152,14 @@ class OpponentPool:
     def snapshot(self) -> None:
         for g in self.groups.values():
             g.snapshot()
+
+    def record(self, episodes: Sequence[Episode]) -> None:
+        """Credit finished training games to the members that played them."""
+        for g in self.groups.values():
+            g.record(episodes)
+
+    def metrics(self) -> dict[str, float]:
+        return {k: v for g in self.groups.values() for k, v in g.metrics().items()}
 
     def state_dict(self) -> dict:
         return {"generator": self.generator.get_state(),

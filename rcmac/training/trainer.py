@@ -504,6 +504,8 @@ class Trainer:
         episodes = self.tracker.update(batch)
         self.counters["episodes"] += len(episodes)
         self._new_episodes = episodes
+        if self.opponents is not None:
+            self.opponents.record(episodes)
         if episodes:
             self.logger.log_episodes([
                 {**asdict(e), "frames": self.counters["frames"]} for e in episodes])
@@ -637,6 +639,8 @@ class Trainer:
         row.update({k: torch.stack(list(v)).float().mean().item() for k, v in losses.items()})
         for g in self._imitate:
             row[f"{g}/imitation_weight"] = self.algos[g].imitation_weight
+        if self.opponents is not None:
+            row.update(self.opponents.metrics())
         if self._curriculum:
             stage = self.env.stage()
             row.update({f"stage/{k}": stage[k] for k in self._curriculum})
