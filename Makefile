@@ -42,6 +42,7 @@ bench: install
 	$(PY) bench/train_bench.py
 	$(PY) bench/differential_game.py
 	$(PY) bench/memory_bench.py
+	$(PY) bench/mixture_bench.py
 
 # Time to 80% capture in A per algorithm (docs/performance.md): 6 runs of at most 15 min,
 # two at a time on one thread each, about 45 min.

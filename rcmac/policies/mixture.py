@@ -1,8 +1,9 @@
 """One group's policy drawn per game from several members (current learner, frozen
 snapshots, scripted players), inside one batched env and one collector batch.
 
-Every member acts on the whole batch (a loop over members, never over games) and each
-game keeps the action of its own member; games that start (``step_count == 0``) draw a
+Every member with games acts in one call (a loop over members, never over games): on its
+own games in large batches, on the whole batch in small ones; each game keeps the action of
+its own member; games that start (``step_count == 0``) draw a
 member anew from ``weights``. Member 0 is the group's own learner when it has one: keys
 it writes beside the action (RCMAC's predicted ``â_-i``) are kept for every game. Each
 step's root holds ``"<group>_member"`` (``[B]``, long): the member that played each game,
@@ -30,11 +31,16 @@ class MixturePolicy(TensorDictModuleBase):
             None to keep ``assignment`` as set (e.g. an evaluation panel, member per block).
         num_envs: games in the batch.
         generator: the random generator of the draws (a checkpoint keeps its state).
+        subset_from: from this many games on, a member acts on its own games only (a
+            copy of their rows); below it, on the whole batch. A member with no game
+            does not act at all, so the cost grows with the members in play, not the
+            members held (a pool of 10 snapshots, cross-play's columns).
     """
 
     def __init__(self, group: str, members: Sequence[TensorDictModuleBase], *,
                  num_envs: int, weights: Sequence[float] | None = None,
-                 generator: torch.Generator | None = None, device=None):
+                 generator: torch.Generator | None = None, device=None,
+                 subset_from: int = 256):
         super().__init__()
         if not members:
             raise ValueError("MixturePolicy needs at least one member")
@@ -47,6 +53,7 @@ class MixturePolicy(TensorDictModuleBase):
         self.out_keys = list(dict.fromkeys([*(k for m in members for k in m.out_keys),
                                             self.member_key]))
         self.generator = generator
+        self.subset_from = int(subset_from)
         self.weights = None
         self.set_weights(weights)
         self.register_buffer("assignment",
@@ -83,17 +90,20 @@ class MixturePolicy(TensorDictModuleBase):
             out = self.members[0](tensordict)
             out.set(self.member_key, self.assignment.clone().view(out.batch_size))
             return out
-        actions = []
-        first = None
+        first = self.members[0](tensordict)  # every game: its keys beside the action are kept
+        action = first.get(self.action_key).clone()
+        games = self.assignment
+        counts = torch.bincount(games, minlength=len(self.members)).tolist()
         for k, member in enumerate(self.members):
-            out = member(tensordict.clone(False) if k else tensordict)
-            actions.append(out.get(self.action_key))
-            if k == 0:
-                first = out
-        stacked = torch.stack(actions)  # [K, B, n, 3]
-        idx = self.assignment.view(1, -1, *([1] * (stacked.dim() - 2))).expand(
-            1, *stacked.shape[1:])
-        first.set(self.action_key, stacked.gather(0, idx)[0])
+            if k == 0 or counts[k] == 0:  # a member with no game this step does not act
+                continue
+            mine = games == k
+            if counts[k] < games.numel() and games.numel() >= self.subset_from:
+                action[mine] = member(tensordict[mine]).get(self.action_key)  # its games only
+            else:  # (small batches: one call on all games costs less than a subset's copy)
+                out = member(tensordict.clone(False)).get(self.action_key)
+                action = torch.where(mine.view(-1, *([1] * (action.dim() - 1))), out, action)
+        first.set(self.action_key, action)
         first.set(self.member_key, self.assignment.clone().view(first.batch_size))
         return first
 
