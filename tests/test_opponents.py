@@ -258,3 +258,14 @@ def test_training_games_are_credited_to_the_member_that_played_them(tmp_path):
     assert {"play/evader/straight_won", "play/evader/evasive_share"} <= set(row)
     with (trainer.run_dir / "metrics" / "episodes.csv").open() as f:
         assert {r["evader_member"] for r in csv.DictReader(f)} == {"1", "2"}
+
+
+def test_the_documented_prioritize_commands_compose(tmp_path):
+    # docs/training.md#prioritized: added to the recipe's play entry, or in one of your own
+    cfg = compose_cfg(tmp_path, "+preset=hunt", "+train.play.evader.prioritize=2")
+    train = TrainConfig(play=dict(cfg.train.play))
+    assert train.play["evader"].prioritize == 2.0
+    assert train.play["evader"].scripted["evasive"] == 0.1  # the rest of the recipe's entry
+    cfg = compose_cfg(tmp_path, "+train.play.evader={current: 0.5, scripted: {potential: 0.25, "
+                      "evasive: 0.25}, prioritize: 1}")
+    assert TrainConfig(play=dict(cfg.train.play)).play["evader"].prioritize == 1.0
