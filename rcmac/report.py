@@ -621,19 +621,34 @@ def _walltime_markdown(runs: list[Run]) -> list[str]:
 PAPER_FIRST_CAPTURE = {"A": 60, "B": 21, "C": 3}
 
 
-def frames_to_model_convergence(r: Run, group: str = "hunters") -> float | None:
-    """Frames from which on the group's model of its opponents' actions (RCMAC's rho,
-    MADDPG's inferred policies) stayed within twice its final error (the median of the last
-    quarter of training's logged MSE); None without the log."""
+def model_error(r: Run, group: str = "hunters") -> tuple[float, float] | None:
+    """The group's model of its opponents' actions (RCMAC's rho, MADDPG's inferred
+    policies): its logged MSE early (median of the first tenth of training's rows) and at
+    the end (median of the last quarter); None without the log."""
     lg = r.log()
     key = f"{group}/competitor_opponent_mse"
     if key not in lg or "frames" not in lg:
         return None
-    ok = np.isfinite(lg[key])
-    mse, frames = lg[key][ok], lg["frames"][ok]
+    mse = lg[key][np.isfinite(lg[key])]
     if len(mse) < 8:
         return None
-    final = float(np.median(mse[-max(2, len(mse) // 4):]))
+    return (float(np.median(mse[:max(2, len(mse) // 10)])),
+            float(np.median(mse[-max(2, len(mse) // 4):])))
+
+
+def frames_to_model_convergence(r: Run, group: str = "hunters") -> float | None:
+    """Frames from which on the group's model of its opponents' actions stayed within twice
+    its final error (:func:`model_error`); None without the log, and None where the error
+    never fell to half its early value: a model whose error grows as its opponent learns
+    has not converged at any time."""
+    lg = r.log()
+    key = f"{group}/competitor_opponent_mse"
+    err = model_error(r, group)
+    if err is None or not err[1] <= 0.5 * err[0]:
+        return None
+    ok = np.isfinite(lg[key])
+    mse, frames = lg[key][ok], lg["frames"][ok]
+    final = err[1]
     above = np.flatnonzero(mse > 2 * final)  # settled: within twice it from then on
     i = 0 if len(above) == 0 else int(above[-1]) + 1
     return float(frames[i]) if i < len(frames) else None
@@ -713,13 +728,28 @@ def paper_claims(runs: list[Run], tournaments: dict[str, dict[str, dict]],
     # the competitor model converges earlier
     x = [per_seed(reference, s, frames_to_model_convergence) for s in scen]
     y = [per_seed(baseline, s, frames_to_model_convergence) for s in scen]
-    p = probability_of_improvement([[-v for v in a] for a in x], [[-v for v in b] for b in y])
+    parts = []
+    for s in scen:
+        for name, label in (("RCMAC", reference), ("MADDPG", baseline)):
+            errs = [e for e in (model_error(r) for r in _by(runs, label=label, scenario=s)) if e]
+            parts.append(f"{s} {name} " + (", ".join(f"{a:.3g} -> {b:.3g}" for a, b in errs)
+                                            if errs else "not logged"))
+    errors = "; ".join(parts)
+    if any(x) and any(y):
+        p = probability_of_improvement([[-v for v in a] for a in x], [[-v for v in b] for b in y])
+        measured = ("frames from which on the hunters' model of the evader's action stayed "
+                    "within twice its final error: " + "; ".join(
+                        f"{s} RCMAC {seeds_text(a, '{:.3g}')} vs MADDPG {seeds_text(b, '{:.3g}')}"
+                        for s, a, b in zip(scen, x, y, strict=True)) +
+                    f"; P(RCMAC earlier) {p.format('{:.2f}')}")
+        verdict = _verdict(p)
+    else:
+        measured = "no convergence to time"
+        verdict = "undecided (a model that did not converge in its runs)"
     out.append(("RCMAC's competitor model converges earlier than MADDPG's inferred policies",
-                "frames from which on the hunters' model of the evader's action stayed within "
-                "twice its final error: " + "; ".join(
-                    f"{s} RCMAC {seeds_text(a, '{:.3g}')} vs MADDPG {seeds_text(b, '{:.3g}')}"
-                    for s, a, b in zip(scen, x, y, strict=True)) +
-                f"; P(RCMAC earlier) {p.format('{:.2f}')}", _verdict(p)))
+                f"{measured}; the hunters' model error (MSE of the evader's action), early -> "
+                f"end of training, per seed: {errors} (converged: the error fell to half its "
+                "early value or less)", verdict))
     # more hunters capture earlier
     read = METRICS["first_capture_episode"][0]
     med = {s: np.median(v) for s in scen if (v := per_seed(reference, s, read))}

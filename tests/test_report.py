@@ -139,3 +139,29 @@ def test_the_papers_claims_are_decided_by_the_probability_of_improvement(tmp_pat
     assert claims["C: RCMAC's first capture in training at episode 3"] == "**reproduced**"
     assert claims["more hunters capture earlier (first capture C before B before A)"] \
         == "**reproduced**"
+
+
+def test_a_competitor_model_whose_error_rises_has_not_converged(tmp_path):
+    from rcmac.report import (
+        _read_run,
+        find_runs,
+        frames_to_model_convergence,
+        model_error,
+        paper_claims,
+    )
+
+    falling = fake_run(tmp_path / "f", "r0", "rcmac", "A", 0, capture=1.0)  # MSE 1/(k+1)
+    # early: median of the first two rows (1, 1/2); end: of the last two (1/10, 1/11)
+    assert model_error(_read_run(falling)) == pytest.approx((0.75, (1 / 10 + 1 / 11) / 2))
+    assert frames_to_model_convergence(_read_run(falling)) == 500  # 1/6 <= 2 * 0.0955 from k=5
+    for i, algo in enumerate(("rcmac", "maddpg")):  # in self-play the error grows
+        run = fake_run(tmp_path / "r", f"{algo}{i}", algo, "A", i, capture=1.0)
+        log = ["frames,hunters/competitor_opponent_mse"]
+        log += [f"{f},{0.2 + 0.05 * k}" for k, f in enumerate(range(0, 1001, 100))]
+        (run / "metrics" / "train.csv").write_text("\n".join(log) + "\n")
+        assert frames_to_model_convergence(_read_run(run)) is None
+    claims = {c: (m, v) for c, m, v in paper_claims(find_runs(tmp_path / "r"), {})}
+    measured, verdict = claims["RCMAC's competitor model converges earlier than MADDPG's "
+                               "inferred policies"]
+    assert verdict.startswith("undecided") and "did not converge" in verdict
+    assert "A RCMAC 0.225 -> 0.675" in measured and "A MADDPG 0.225 -> 0.675" in measured
