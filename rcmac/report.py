@@ -38,6 +38,9 @@ ORDER = ["rcmac", "maddpg", "masac", "rcmac (adversarial)"]
 COLOURS = {"rcmac": "#1b9e77", "maddpg": "#d95f02", "masac": "#7570b3",
            "rcmac (adversarial)": "#66a61e"}
 SCENARIOS = ("A", "B", "C")
+#: the panel's cells in the order of docs/training.md#the-panel
+PANEL_ORDER = {"hunters_vs_straight": 0, "hunters_vs_potential": 1, "hunters_vs_evasive": 2,
+               "evader_vs_intercept": 3, "evader_vs_pursuit": 4}
 
 
 @dataclass
@@ -66,6 +69,17 @@ class Run:
     def log(self) -> dict[str, np.ndarray]:
         """``metrics/train.csv``: one entry per log row."""
         return self._read("train.csv")
+
+    def test_panel(self, which: str = "final") -> dict[str, float]:
+        """``eval/panel.json`` (``eval.panel=true``): the capture rate of each cell of the
+        fixed-opponent test panel at the fixed start (``hunters_vs_straight``,
+        ``evader_vs_intercept``, ...) for ``final.pt`` or ``best.pt``; {} without it."""
+        f = self.path / "eval" / "panel.json"
+        if not f.exists():
+            return {}
+        cells = json.loads(f.read_text()).get(which) or {}
+        return {k[:-2]: v["capture_rate"] for k, v in cells.items()
+                if k.endswith("@0") and isinstance(v, dict) and "capture_rate" in v}
 
 
 def label_of(cfg: dict) -> str:
@@ -886,14 +900,27 @@ def write_report(root: str | Path, out: str | Path | None = None,
             warnings.warn(d, stacklevel=2)
     if problems:
         md += ["## Not included", "", *[f"- {p}" for p in problems], ""]
-    md += ["## Runs", "", "| run | algorithm | scenario | seed | capture | escape | episodes |",
-           "|---|---|---|---|---|---|---|"]
+    panel_cells = sorted({k for r in runs for k in r.test_panel()},
+                         key=lambda k: (not k.startswith("hunters"), PANEL_ORDER.get(k, 9), k))
+    head = "| run | algorithm | scenario | seed | capture | escape | episodes |"
+    if panel_cells:  # the test panel of each run: final.pt (best.pt)
+        head += "".join(f" {k.replace('_vs_', ' vs ')} |" for k in panel_cells)
+        md += ["## Runs", "", "Capture rate and escape rate against the co-trained opponent; "
+               "then each cell of the fixed-opponent test panel at the fixed start: final.pt "
+               "(best.pt), capture rates (the hunters want them high, the evader low).", ""]
+    else:
+        md += ["## Runs", ""]
+    md += [head, "|" + "---|" * (7 + len(panel_cells))]
     for r in sorted(runs, key=lambda r: (r.scenario, labels.index(r.label), r.seed)):
         rel = r.path.relative_to(root) if r.path.is_relative_to(root) else r.path
+        final, best = r.test_panel("final"), r.test_panel("best")
+        panel_text = "".join(
+            f" {final[k]:.1%}" + (f" ({best[k]:.1%})" if k in best else "") + " |"
+            if k in final else " |" for k in panel_cells)
         md.append(f"| `{rel}` | {r.label} | {r.scenario} | {r.seed} | "
                   f"{r.summary.get('capture_rate', math.nan):.1%} | "
                   f"{r.summary.get('escape_rate', math.nan):.1%} | "
-                  f"{r.summary.get('training_episodes')} |")
+                  f"{r.summary.get('training_episodes')} |{panel_text}")
     (out / "report.md").write_text("\n".join(md) + "\n")
     as_json = {f"{lab}|{s}": {k: (v.__dict__ if isinstance(v, MeanCI) else v)
                               for k, v in row.items()} for (lab, s), row in cells.items()}

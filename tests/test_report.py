@@ -165,3 +165,19 @@ def test_a_competitor_model_whose_error_rises_has_not_converged(tmp_path):
                                "inferred policies"]
     assert verdict.startswith("undecided") and "did not converge" in verdict
     assert "A RCMAC 0.225 -> 0.675" in measured and "A MADDPG 0.225 -> 0.675" in measured
+
+
+def test_each_runs_test_panel_is_in_the_runs_table(tmp_path):
+    run = fake_run(tmp_path, "r0", "rcmac", "A", 0, capture=1.0)
+    fake_run(tmp_path, "m0", "maddpg", "A", 0, capture=0.5)  # no panel: empty cells
+    cell = lambda rate: {"episodes": 500, "capture_rate": rate}  # noqa: E731
+    (run / "eval" / "panel.json").write_text(json.dumps({
+        "final": {"hunters_vs_evasive@0": cell(0.134), "hunters_vs_evasive@10": cell(0.5),
+                  "hunters_vs_straight@0": cell(1.0), "evader_vs_intercept@0": cell(1.0)},
+        "best": {"hunters_vs_evasive@0": cell(0.006), "hunters_vs_straight@0": cell(1.0),
+                 "evader_vs_intercept@0": cell(0.9)}}))
+    text = write_report(tmp_path).read_text()
+    runs = text[text.index("## Runs"):]
+    assert ("| hunters vs straight | hunters vs evasive | evader vs intercept |" in runs)
+    assert "| 100.0% (100.0%) | 13.4% (0.6%) | 100.0% (90.0%) |" in runs  # final (best)
+    assert "| maddpg | A | 0 | 50.0% | 50.0% | 120 | | | |" in runs
