@@ -18,6 +18,7 @@ from tensordict import TensorDictBase
 
 from rcmac.envs.groups import GROUPS
 from rcmac.envs.rules import Outcome
+from rcmac.policies.mixture import member_key
 
 
 @dataclass
@@ -66,8 +67,8 @@ class EpisodeTracker:
             outcome = nxt.get("outcome").squeeze(-1).cpu()
             steps = nxt.get("step_count").squeeze(-1).cpu()
             c = {g: cums[g].cpu() for g in GROUPS}
-            members = {g: batch.get(f"{g}_member").cpu() for g in GROUPS
-                       if f"{g}_member" in batch.keys()}
+            members = {g: batch.get(member_key(g)).cpu() for g in GROUPS
+                       if member_key(g) in batch.keys()}
             offset = {g: torch.zeros(self.num_envs) for g in GROUPS}
             for b, t in events:
                 rewards = {}
