@@ -74,10 +74,10 @@ class Run:
         """``eval/panel.json`` (``eval.panel=true``): the capture rate of each cell of the
         fixed-opponent test panel at the fixed start (``hunters_vs_straight``,
         ``evader_vs_intercept``, ...) for ``final.pt`` or ``best.pt``; {} without it."""
-        f = self.path / "eval" / "panel.json"
-        if not f.exists():
-            return {}
-        cells = json.loads(f.read_text()).get(which) or {}
+        if "panel.json" not in self._csv:  # parsed once per report, as the CSV files
+            f = self.path / "eval" / "panel.json"
+            self._csv["panel.json"] = json.loads(f.read_text()) if f.exists() else {}
+        cells = self._csv["panel.json"].get(which) or {}
         return {k[:-2]: v["capture_rate"] for k, v in cells.items()
                 if k.endswith("@0") and isinstance(v, dict) and "capture_rate" in v}
 

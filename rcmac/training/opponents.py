@@ -23,7 +23,6 @@ from collections.abc import Mapping, Sequence
 import torch
 from tensordict.nn import TensorDictModuleBase
 
-from rcmac.envs.rules import Outcome
 from rcmac.evaluation.metrics import Episode
 from rcmac.policies import (
     SCRIPTED_POLICIES,
@@ -83,8 +82,7 @@ class GroupPlay:
             k = getattr(e, member)
             if k is None:
                 continue
-            captured = e.outcome == int(Outcome.CAPTURED)
-            self.results[k].append(int(captured == (self.group == "hunters")))
+            self.results[k].append(int(e.captured == (self.group == "hunters")))
         if self.play.prioritize and episodes:
             self._reweigh()
 
