@@ -158,7 +158,8 @@ def _test_and_summarize(cfg: DictConfig, trainer, train_summary: dict) -> dict:
 
 def final_panel(cfg: DictConfig, trainer, run: Path) -> dict:
     """The fixed-opponent panel for the final policies and, if the run kept one, for
-    ``checkpoints/best.pt`` (the best panel score during training); ``eval/panel.json``."""
+    ``checkpoints/best.pt`` (each group at its best panel score during training);
+    ``eval/panel.json``."""
     from rcmac.evaluation.loading import load_algorithms
     from rcmac.evaluation.panel import play_panel
 
@@ -170,7 +171,10 @@ def final_panel(cfg: DictConfig, trainer, run: Path) -> dict:
     if best.exists():
         _, algos, state = load_algorithms(best, str(cfg.device))
         out["best"] = play_panel(cfg.env, cfg.scenario, algos, **kw)
-        out["best"]["at"] = {k: state["counters"][k] for k in ("frames", "episodes")}
+        # each group's own best moment (a best.pt from before that: one moment for both)
+        out["best"]["at"] = {g: {k: at[k] for k in ("frames", "episodes")}
+                             for g, at in state.get("at", {g: state["counters"]
+                                                           for g in algos}).items()}
     (run / "eval").mkdir(parents=True, exist_ok=True)
     (run / "eval" / "panel.json").write_text(json.dumps(out, indent=2))
     return out

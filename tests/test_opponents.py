@@ -122,6 +122,55 @@ def test_freeze_stops_a_group_and_the_panel_keeps_best_and_leaves_the_rng(tmp_pa
     assert snaps and {s.split("_")[0] for s in snaps} == {"hunters", "evader"}
 
 
+def test_best_pt_keeps_each_group_at_its_own_best_panel_and_survives_a_resume(tmp_path):
+    # the hunters' best panel and the evader's need not come at the same moment: best.pt
+    # holds each side's policy from its own best one
+    from rcmac.checkpoint import load_resumable
+    from rcmac.evaluation.loading import load_algorithms
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.max_frames=1024")
+    trainer = Trainer(cfg)
+
+    def panel(hunters, evader):
+        return {"hunters_vs_straight@0": {"capture_rate": hunters}, "hunters_score": hunters,
+                "evader_vs_intercept@0": {"capture_rate": 1 - evader}, "evader_score": evader}
+
+    def first_weight(algos, g):
+        return next(iter(algos[g].parameters())).detach().clone()
+
+    def nudge():
+        with torch.no_grad():
+            for a in trainer.algos.values():
+                for p in a.parameters():
+                    p.add_(0.01)
+
+    trainer._keep_best(panel(0.8, 0.1))  # both at their best: the first panel
+    hunters_best = first_weight(trainer.algos, "hunters")
+    nudge()
+    trainer.counters["frames"] = 512
+    trainer._keep_best(panel(0.3, 0.6))  # the hunters worse, the evader better
+    evader_best = first_weight(trainer.algos, "evader")
+    nudge()
+    trainer._keep_best(panel(0.5, 0.2))  # neither improves: best.pt is left alone
+
+    best = trainer.run_dir / "checkpoints" / "best.pt"
+    _, algos, state = load_algorithms(best)
+    torch.testing.assert_close(first_weight(algos, "hunters"), hunters_best)
+    torch.testing.assert_close(first_weight(algos, "evader"), evader_best)
+    assert state["at"]["hunters"]["frames"] == 0 and state["at"]["evader"]["frames"] == 512
+    assert state["panel"]["hunters_score"] == 0.8 and state["panel"]["evader_score"] == 0.6
+
+    # a resumed run carries on from the kept bests, not from scratch
+    trainer.save("latest")
+    again = Trainer(cfg, resume=load_resumable(tmp_path))
+    assert again.best_panel["hunters"]["score"] == 0.8
+    again._keep_best(panel(0.9, 0.5))  # only the hunters improve
+    _, algos, state = load_algorithms(best)
+    torch.testing.assert_close(first_weight(algos, "evader"), evader_best)
+    assert state["panel"]["hunters_score"] == 0.9 and state["panel"]["evader_score"] == 0.6
+
+
 def test_the_evasive_evader_beats_the_scripted_hunters_in_a():
     # the panel's third evader: a break turn near contact that intercept and pursuit miss
     for hunters in ("intercept", "pursuit"):

@@ -188,7 +188,9 @@ class Trainer:
         # capture rate reached train.stop_capture_rate (rcmac-train prints them at the end)
         self.timings = {"collect_s": 0.0, "update_s": 0.0}
         self.capture_reached_s: float | None = None
-        self.best_panel: dict = {}  # the best panel score so far (checkpoints/best.pt)
+        # each learned group's best panel score so far, and its policy then (checkpoints/best.pt)
+        self.best_panel: dict[str, dict] = {}
+        self._best_states: dict[str, dict] = {}
         self._losses: dict[str, list[torch.Tensor]] = {}
         self._carrier = None  # the collector's current step, when resuming
         self._collector = None
@@ -298,6 +300,15 @@ class Trainer:
                                   == (t.stop_capture_rate, t.capture_window) else None)
         self._losses = {k: list(v) for k, v in _to(state["pending_losses"], self.device).items()}
         self.best_panel = dict(state.get("best_panel", {}))
+        self._best_states = {}
+        best = self.run_dir / "checkpoints" / "best.pt"
+        if self.best_panel and best.exists():
+            kept = torch.load(best, map_location=self.device, weights_only=False)
+            if "score" in self.best_panel:  # a run from before each group kept its own best
+                at = {k: v for k, v in self.best_panel.items() if k != "score"}
+                self.best_panel = {g: {"score": kept["panel"][f"{g}_score"], **at}
+                                   for g in self.learning if f"{g}_score" in kept["panel"]}
+            self._best_states = {g: kept["algorithms"][g] for g in self.best_panel}
 
     def save(self, name: str) -> Path:
         self._check_parameters()  # never write a checkpoint with NaN/inf parameters
@@ -330,9 +341,9 @@ class Trainer:
 
     def panel(self) -> dict:
         """Play the fixed-opponent panel now (docs/training.md#the-panel); append it to
-        ``metrics/panel.jsonl`` and keep ``checkpoints/best.pt`` (policies only) when its
-        score is the best so far. The global RNG states are put back afterwards: the panel
-        changes nothing of the training that follows."""
+        ``metrics/panel.jsonl`` and keep in ``checkpoints/best.pt`` (policies only) each
+        group whose score is its best so far (:meth:`_keep_best`). The global RNG states are
+        put back afterwards: the panel changes nothing of the training that follows."""
         from rcmac.evaluation.panel import panel_score, play_panel
 
         c, t = self.cfg, self.cfg.train
@@ -350,15 +361,36 @@ class Trainer:
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open("a") as f:
             f.write(json.dumps(row) + "\n")
-        if not math.isnan(score) and score > self.best_panel.get("score", -math.inf):
-            self._check_parameters()
-            save_checkpoint({"config": to_plain(self.cfg), "kind": "best",
-                             "algorithms": {g: a.state_dict() for g, a in self.algos.items()},
-                             "counters": dict(self.counters), "elapsed_s": self.elapsed,
-                             "panel": results}, self.run_dir / "checkpoints" / "best.pt")
-            self.best_panel = {"score": score, **self.counters, "elapsed_s": self.elapsed}
+        self._keep_best(results)
         self.timings["panel_s"] = self.timings.get("panel_s", 0.0) + time.perf_counter() - mark
         return results
+
+    def _keep_best(self, results: dict) -> None:
+        """``checkpoints/best.pt``: each learned group's policy at its own best panel score
+        (the hunters' and the evader's panels are against fixed opponents, so one side's
+        best moment need not be the other's); a group's panel cells, score and counters
+        in the file are those of its own best moment."""
+        improved = [g for g in self.learning
+                    if not math.isnan(s := results.get(f"{g}_score", math.nan))
+                    and s > self.best_panel.get(g, {}).get("score", -math.inf)]
+        if not improved:
+            return
+        self._check_parameters()
+        for g in improved:
+            self._best_states[g] = {k: v.detach().clone() if torch.is_tensor(v) else v
+                                    for k, v in self.algos[g].state_dict().items()}
+            self.best_panel[g] = {"score": results[f"{g}_score"], **self.counters,
+                                  "elapsed_s": self.elapsed,
+                                  "panel": {k: v for k, v in results.items()
+                                            if k.startswith(f"{g}_")}}
+        panel = {k: v for g in self.best_panel for k, v in self.best_panel[g]["panel"].items()}
+        save_checkpoint({"config": to_plain(self.cfg), "kind": "best",
+                         "algorithms": {g: self._best_states.get(g, a.state_dict())
+                                        for g, a in self.algos.items()},
+                         "counters": dict(self.counters), "elapsed_s": self.elapsed,
+                         "at": {g: {k: b[k] for k in (*self.counters, "elapsed_s")}
+                                for g, b in self.best_panel.items()},
+                         "panel": panel}, self.run_dir / "checkpoints" / "best.pt")
 
     def _check_parameters(self) -> None:
         for g, a in self.algos.items():
