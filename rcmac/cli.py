@@ -117,6 +117,11 @@ def _test_and_summarize(cfg: DictConfig, trainer, train_summary: dict) -> dict:
     else:
         print("no training episode ended within the budget: no training curves drawn")
     e = cfg.eval
+    jitter = cfg.scenario.get("start_jitter", 0.0) if e.start_jitter is None else e.start_jitter
+    if e.deterministic and not jitter:
+        print("rcmac-train: eval.deterministic=true at the fixed start: the players' mean "
+              "actions make every test game the same game (and the panel's @0 cells one game "
+              "each); set eval.start_jitter (e.g. 10) for games that differ", file=sys.stderr)
     summary = evaluate_algorithms(
         cfg, trainer.algos, episodes=e.episodes, deterministic=e.deterministic,
         hunters=e.hunters, evader=e.evader, trajectories=e.trajectories, seed=e.seed,
@@ -146,8 +151,9 @@ def _test_and_summarize(cfg: DictConfig, trainer, train_summary: dict) -> dict:
           f"{train_summary['collect_s']:.0f} s, updates {train_summary['update_s']:.0f} s, "
           f"other {train_summary['other_s']:.0f} s ({train_summary['other_share']:.1%})")
     for which, results in summary.get("panel", {}).items():
-        print(f"  against the scripted panel ({which}.pt, {e.scripted_episodes} games per cell, "
-              "95% Wilson intervals):")
+        name, _, mean = which.partition("_")
+        print(f"  against the scripted panel ({name}.pt{', mean actions' if mean else ''}, "
+              f"{e.scripted_episodes} games per cell, 95% Wilson intervals):")
         print("\n".join(f"    {row}" for row in panel_rows(results)))
     if cfg.train.stop_capture_rate is not None:
         reached = train_summary["time_to_capture_rate_s"]
@@ -166,11 +172,17 @@ def final_panel(cfg: DictConfig, trainer, run: Path) -> dict:
     e = cfg.eval
     kw = dict(episodes=int(e.scripted_episodes), seed=int(e.seed), device=str(cfg.device),
               deterministic=bool(e.deterministic))
+    mean = (None if e.get("panel_mean_jitter") is None else
+            {**kw, "deterministic": True, "jitters": [float(e.panel_mean_jitter)]})
     out = {"final": play_panel(cfg.env, cfg.scenario, trainer.algos, **kw)}
+    if mean:
+        out["final_mean"] = play_panel(cfg.env, cfg.scenario, trainer.algos, **mean)
     best = run / "checkpoints" / "best.pt"
     if best.exists():
         _, algos, state = load_algorithms(best, str(cfg.device))
         out["best"] = play_panel(cfg.env, cfg.scenario, algos, **kw)
+        if mean:
+            out["best_mean"] = play_panel(cfg.env, cfg.scenario, algos, **mean)
         # each group's own best moment (a best.pt from before that: one moment for both)
         out["best"]["at"] = {g: {k: at[k] for k in ("frames", "episodes")}
                              for g, at in state.get("at", {g: state["counters"]

@@ -182,9 +182,11 @@ def _flat(d: dict, prefix: str = "") -> dict:
 
 
 def experiment_of(cfg: dict) -> dict:
-    """The run's config without its seed and the keys that do not change the experiment."""
-    return {k: v for k, v in _flat(cfg).items()
-            if not any(k == n or k.startswith(n + ".") for n in NOT_THE_EXPERIMENT)}
+    """The run's config without its seed and the keys that do not change the experiment.
+    A key set to null is left out with them: an option added to the project later is
+    absent from older runs' configs and null (off) in newer ones, the same experiment."""
+    return {k: v for k, v in _flat(cfg).items() if v != "null"
+            and not any(k == n or k.startswith(n + ".") for n in NOT_THE_EXPERIMENT)}
 
 
 def _separate_experiments(runs: list[Run], problems: list[str]) -> list[Run]:

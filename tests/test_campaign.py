@@ -226,3 +226,21 @@ def test_the_report_says_when_algorithms_ran_different_settings(tmp_path):
     (m / "config.yaml").write_text(yaml.safe_dump(cfg))
     lines = differing_settings(find_runs(tmp_path))
     assert len(lines) == 1 and "train.max_minutes" in lines[0]
+
+
+def test_an_option_added_later_is_the_same_experiment_when_off(tmp_path):
+    # a run from before an option existed has no such key; a newer run has it at null (off):
+    # one experiment, pooled; the option switched on is another
+    from rcmac.report import differing_settings, find_runs
+    from tests.test_report import fake_run
+
+    fake_run(tmp_path, "r", "rcmac", "A", 0, 0.5)
+    m = fake_run(tmp_path, "m", "maddpg", "A", 0, 0.5)
+    cfg = yaml.safe_load((m / "config.yaml").read_text())
+    cfg["eval"]["panel_mean_jitter"] = None
+    (m / "config.yaml").write_text(yaml.safe_dump(cfg))
+    assert differing_settings(find_runs(tmp_path)) == []
+    cfg["eval"]["panel_mean_jitter"] = 10.0
+    (m / "config.yaml").write_text(yaml.safe_dump(cfg))
+    lines = differing_settings(find_runs(tmp_path))
+    assert len(lines) == 1 and "eval.panel_mean_jitter" in lines[0]

@@ -171,6 +171,31 @@ def test_best_pt_keeps_each_group_at_its_own_best_panel_and_survives_a_resume(tm
     assert state["panel"]["hunters_score"] == 0.9 and state["panel"]["evader_score"] == 0.6
 
 
+def test_the_final_panel_plays_mean_actions_at_the_jittered_start_when_asked(tmp_path):
+    # eval.panel_mean_jitter: the panel again with the policies' mean actions, at a jittered
+    # start only (at the fixed start every mean-action game would be the same game)
+    from rcmac.cli import final_panel
+    from rcmac.training.config import EvalConfig
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.max_frames=1024", "eval.panel=true",
+                      "eval.scripted_episodes=2", "eval.panel_mean_jitter=10")
+    trainer = Trainer(cfg)
+    trainer._keep_best({"hunters_score": 0.5, "evader_score": 0.5})  # a best.pt to play
+    out = final_panel(cfg, trainer, trainer.run_dir)
+    assert set(out) == {"final", "final_mean", "best", "best_mean"}
+    for which in ("final_mean", "best_mean"):
+        cells = [k for k in out[which] if "_vs_" in k]
+        assert cells and all(k.endswith("@10") for k in cells)
+        assert {"hunters_vs_straight@10", "evader_vs_intercept@10"} <= set(cells)
+    assert "hunters_vs_straight@0" in out["final"]  # the sampled panel as before
+    saved = json.loads((trainer.run_dir / "eval" / "panel.json").read_text())
+    assert set(saved) == set(out)
+    for bad in (0.0, -5.0, float("nan")):
+        with pytest.raises(ValueError, match="panel_mean_jitter"):
+            EvalConfig(panel_mean_jitter=bad)
+
+
 def test_the_evasive_evader_beats_the_scripted_hunters_in_a():
     # the panel's third evader: a break turn near contact that intercept and pursuit miss
     for hunters in ("intercept", "pursuit"):

@@ -27,3 +27,6 @@ eval:
   episodes: 500
   panel: true             # final.pt and best.pt against every scripted opponent, 500 games
   scripted_episodes: 500  # per cell, at the fixed start and at 10 m jitter
+  # ... and with the policies' mean actions at 10 m jitter, as the scripted baselines are
+  # measured (docs/training.md#mean-action): final_mean and best_mean in eval/panel.json
+  panel_mean_jitter: 10.0

@@ -15,6 +15,10 @@ overrides:
   - train.max_minutes=null  # the frame budget alone ends a run
   - train.num_threads=1
   - train.progress=false
+  # its first runs had no mean-action panel (eval.panel_mean_jitter, which make_train's
+  # preset now sets): kept off so that every run is the same experiment; cross-play
+  # plays the mean actions afterwards (rcmac-crossplay --deterministic --start-jitter 10)
+  - eval.panel_mean_jitter=null
 algorithms:
   rcmac: {overrides: [algo=rcmac_hunt]}
   maddpg: {overrides: [algo=maddpg, '~algo.hunters.alpha_init', '~algo.evader.alpha_init']}  # (no entropy)

@@ -260,6 +260,10 @@ class EvalConfig:
     # group against every scripted opponent at the fixed start and at 10 m jitter,
     # scripted_episodes games per cell, for final.pt and best.pt
     panel: bool = False
+    # ... and again with the policies' mean actions at this start jitter (m), as the
+    # scripted baselines are measured (docs/baselines.md: deterministic players, games that
+    # differ by the start jitter alone); eval/panel.json's final_mean and best_mean
+    panel_mean_jitter: float | None = None
     # start jitter of the test games (m); null: the scenario's own (which training uses)
     start_jitter: float | None = None
 
@@ -268,6 +272,11 @@ class EvalConfig:
             if getattr(self, name) < (0 if name == "trajectories" else 1):
                 raise ValueError(f"eval.{name}={getattr(self, name)}: must be >= "
                                  f"{0 if name == 'trajectories' else 1}")
+        j = self.panel_mean_jitter
+        if j is not None and not (math.isfinite(j) and j > 0):
+            raise ValueError(f"eval.panel_mean_jitter={j}: must be > 0 m (with mean actions "
+                             "every game from one start is the same game), or null: no "
+                             "mean-action panel")
         check_eval_choices(self, "eval.")
 
 
