@@ -107,7 +107,6 @@ def _test_and_summarize(cfg: DictConfig, trainer, train_summary: dict) -> dict:
     """The curves, the test episodes and the printed summary of a trained run."""
     from rcmac.evaluation.curves import plot_training_curves
     from rcmac.evaluation.evaluate import evaluate_against_scripted, evaluate_algorithms
-    from rcmac.evaluation.panel import panel_rows
 
     run = trainer.run_dir
     if (run / "metrics" / "episodes.csv").exists():
@@ -150,16 +149,27 @@ def _test_and_summarize(cfg: DictConfig, trainer, train_summary: dict) -> dict:
           f"{train_summary['updates_per_s']:.1f} update rounds/s; collection "
           f"{train_summary['collect_s']:.0f} s, updates {train_summary['update_s']:.0f} s, "
           f"other {train_summary['other_s']:.0f} s ({train_summary['other_share']:.1%})")
-    for which, results in summary.get("panel", {}).items():
-        name, _, mean = which.partition("_")
-        print(f"  against the scripted panel ({name}.pt{', mean actions' if mean else ''}, "
-              f"{e.scripted_episodes} games per cell, 95% Wilson intervals):")
-        print("\n".join(f"    {row}" for row in panel_rows(results)))
+    for line in panel_report(summary.get("panel", {}), e.scripted_episodes):
+        print(line)
     if cfg.train.stop_capture_rate is not None:
         reached = train_summary["time_to_capture_rate_s"]
         print(f"  capture rate {cfg.train.stop_capture_rate:.0%} in training: "
               + (f"reached after {reached:.0f} s" if reached is not None else "not reached"))
     return summary
+
+
+def panel_report(panels: dict, episodes: int) -> list[str]:
+    """The printed panel of ``eval/panel.json``: a heading per checkpoint and mode
+    (``final``, ``final_mean``, ``best``, ``best_mean``), a line per cell."""
+    from rcmac.evaluation.panel import panel_rows
+
+    lines = []
+    for which, results in panels.items():
+        name, _, mean = which.partition("_")
+        lines.append(f"  against the scripted panel ({name}.pt{', mean actions' if mean else ''}"
+                     f", {episodes} games per cell, 95% Wilson intervals):")
+        lines += [f"    {row}" for row in panel_rows(results)]
+    return lines
 
 
 def final_panel(cfg: DictConfig, trainer, run: Path) -> dict:

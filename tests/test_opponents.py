@@ -174,7 +174,7 @@ def test_best_pt_keeps_each_group_at_its_own_best_panel_and_survives_a_resume(tm
 def test_the_final_panel_plays_mean_actions_at_the_jittered_start_when_asked(tmp_path):
     # eval.panel_mean_jitter: the panel again with the policies' mean actions, at a jittered
     # start only (at the fixed start every mean-action game would be the same game)
-    from rcmac.cli import final_panel
+    from rcmac.cli import final_panel, panel_report
     from rcmac.training.config import EvalConfig
     from rcmac.training.trainer import Trainer
 
@@ -191,6 +191,10 @@ def test_the_final_panel_plays_mean_actions_at_the_jittered_start_when_asked(tmp
     assert "hunters_vs_straight@0" in out["final"]  # the sampled panel as before
     saved = json.loads((trainer.run_dir / "eval" / "panel.json").read_text())
     assert set(saved) == set(out)
+    heads = [line for line in panel_report(out, 2) if "against the scripted panel" in line]
+    assert [h.split("(")[1].split(",")[0:2] for h in heads] == [
+        ["final.pt", " 2 games per cell"], ["final.pt", " mean actions"],
+        ["best.pt", " 2 games per cell"], ["best.pt", " mean actions"]]
     for bad in (0.0, -5.0, float("nan")):
         with pytest.raises(ValueError, match="panel_mean_jitter"):
             EvalConfig(panel_mean_jitter=bad)
