@@ -25,6 +25,8 @@ hydra:
         hunters        scripted hunters instead of the learned ones: pursuit | intercept
         evader         scripted evader instead of the learned one: straight | potential
         deterministic  act with the policies' means (default false: sample, as in training)
+        start_jitter   the games' start jitter in m (default: the run's own test games'; with
+                       deterministic=true use one > 0, or every game is the same game)
         trajectories   games drawn in trajectories.png (and in the video)
         seed, device   the test games' seed; cpu | cuda
         out_dir        where to write (default RUN/eval_<checkpoint>[_<group>-<scripted>])

@@ -349,7 +349,7 @@ def evaluate(cfg: DictConfig) -> float:
         summary = evaluate_checkpoint(
             cfg.checkpoint, episodes=cfg.episodes, out_dir=cfg.out_dir, device=cfg.device,
             deterministic=cfg.deterministic, hunters=cfg.hunters, evader=cfg.evader,
-            trajectories=cfg.trajectories, seed=cfg.seed)
+            trajectories=cfg.trajectories, seed=cfg.seed, start_jitter=cfg.start_jitter)
     except (CheckpointError, ValueError) as err:
         fail(str(err).splitlines()[0])
     except OSError as err:  # an unreadable or read-only folder
@@ -367,6 +367,10 @@ def evaluate(cfg: DictConfig) -> float:
         saved = json.loads((out / "summary.json").read_text())
         (out / "summary.json").write_text(json.dumps({**saved, **media}, indent=2))
         print(f"video: {media['video']}\nviewer: {media['viewer']}")
+    if cfg.deterministic and not summary.get("start_jitter"):
+        print("rcmac-eval: deterministic=true at the fixed start: the players' mean actions "
+              "make every game the same game; set start_jitter (e.g. 10) for games that "
+              "differ", file=sys.stderr)
     print(json.dumps({k: summary[k] for k in ("episodes", "capture_rate", "escape_rate",
                                               "collision_rate", "timeout_rate",
                                               "mean_steps_to_capture")}, indent=2))

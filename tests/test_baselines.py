@@ -62,6 +62,10 @@ def test_baseline_trains_evaluates_and_checkpoints(name, tmp_path):
     # a fresh instance loads the checkpoint (rcmac-eval)
     again = evaluate_checkpoint(tmp_path, episodes=3, out_dir=tmp_path / "again")
     assert again["players"] == {"hunters": name, "evader": name}
+    # ... at the run's own test jitter, unless told another
+    assert again["start_jitter"] == s["start_jitter"]
+    wide = evaluate_checkpoint(tmp_path, episodes=3, out_dir=tmp_path / "wide", start_jitter=7.5)
+    assert wide["start_jitter"] == 7.5
 
 
 def test_groups_can_run_different_algorithms(tmp_path):

@@ -48,7 +48,7 @@ def test_train_help_describes_every_config_group():
 
 def test_eval_help_lists_its_keys_not_the_training_groups():
     text = _help("rcmac-eval")
-    for key in ("checkpoint", "episodes", "hunters", "evader", "video"):
+    for key in ("checkpoint", "episodes", "hunters", "evader", "start_jitter", "video"):
         assert re.search(rf"^  {key} +\S", text, re.M), key
     assert not re.search(r"^(scenario|algo|agent|preset): ", text, re.M)
 

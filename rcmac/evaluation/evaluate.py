@@ -140,12 +140,14 @@ def evaluate_algorithms(cfg, algos: dict, *, episodes: int, deterministic: bool 
     """Play ``episodes`` test games with the given group algorithms and write the results
     (``start_jitter``: of the test games, m; None: the scenario's own)."""
     torch.manual_seed(seed)
-    env = make_env(cfg.env, with_start_jitter(cfg.scenario, start_jitter), seed=seed,
+    scenario = with_start_jitter(cfg.scenario, start_jitter)
+    env = make_env(cfg.env, scenario, seed=seed,
                    num_envs=int(episodes), device=device, compile_step=False)
     policy = evaluation_policy(env, algos, hunters, evader)
     opponents = {HUNTERS: hunters or algos[HUNTERS].name, EVADER: evader or algos[EVADER].name}
     extra = {"scenario": env.scenario.name, "players": opponents,
-             "deterministic": deterministic, "seed": seed}
+             "deterministic": deterministic, "seed": seed,
+             "start_jitter": float(dict(to_plain(scenario)).get("start_jitter") or 0.0)}
     try:
         eps, trajs = play_test_episodes(env, policy, deterministic=deterministic,
                                         record=trajectories)
@@ -217,8 +219,11 @@ def evaluate_against_scripted(cfg, algos: dict, *, episodes: int, out_dir: Path,
 
 def evaluate_checkpoint(checkpoint: str | Path, *, episodes: int = 500, out_dir=None,
                         figures_dir=None, device: str = "cpu", **kwargs) -> dict:
-    """Rebuild both groups from a checkpoint and play test episodes (``rcmac-eval``)."""
+    """Rebuild both groups from a checkpoint and play test episodes (``rcmac-eval``); with
+    ``start_jitter`` None, at the run's own test games' start jitter."""
     cfg, algos, state = load_algorithms(checkpoint, device)
+    if kwargs.get("start_jitter") is None:
+        kwargs["start_jitter"] = cfg.get("eval", {}).get("start_jitter")
     ckpt = Path(state["path"]).resolve()
     run_dir = run_dir_of(ckpt)
     if out_dir is None:  # beside the run's own eval/, never over it

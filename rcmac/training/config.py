@@ -356,6 +356,9 @@ class EvalJobConfig:
     seed: int = 12345
     out_dir: str | None = None  # default: <run>/eval next to the checkpoint's run
     device: str = "cpu"
+    # start jitter of the games (m); null: the run's own test games' (its eval.start_jitter,
+    # else its scenario's)
+    start_jitter: float | None = None
     video: bool = False  # also an animation (video_format) and an HTML 3-D viewer of the games
     video_format: str = "gif"  # gif | mp4
 
@@ -366,6 +369,10 @@ class EvalJobConfig:
             raise ValueError(f"episodes={self.episodes}: must be >= 1 (test episodes)")
         if self.trajectories < 0:
             raise ValueError(f"trajectories={self.trajectories}: must be >= 0")
+        j = self.start_jitter
+        if j is not None and not (math.isfinite(j) and j >= 0):
+            raise ValueError(f"start_jitter={j}: must be >= 0 m (0: the scenario's fixed "
+                             "start), or null: the run's own test games'")
         check_eval_choices(self, "")
         check_device(self.device, "device")
 
