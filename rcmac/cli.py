@@ -116,16 +116,15 @@ def _test_and_summarize(cfg: DictConfig, trainer, train_summary: dict) -> dict:
     else:
         print("no training episode ended within the budget: no training curves drawn")
     e = cfg.eval
-    jitter = cfg.scenario.get("start_jitter", 0.0) if e.start_jitter is None else e.start_jitter
-    if e.deterministic and not jitter:
-        print("rcmac-train: eval.deterministic=true at the fixed start: the players' mean "
-              "actions make every test game the same game (and the panel's @0 cells one game "
-              "each); set eval.start_jitter (e.g. 10) for games that differ", file=sys.stderr)
     summary = evaluate_algorithms(
         cfg, trainer.algos, episodes=e.episodes, deterministic=e.deterministic,
         hunters=e.hunters, evader=e.evader, trajectories=e.trajectories, seed=e.seed,
         device=cfg.device, out_dir=run / "eval", figures_dir=run / "figures",
         start_jitter=e.start_jitter)
+    if e.deterministic and not summary["start_jitter"]:
+        print("rcmac-train: eval.deterministic=true at the fixed start: the players' mean "
+              "actions make every test game the same game (and the panel's @0 cells one game "
+              "each); set eval.start_jitter (e.g. 10) for games that differ", file=sys.stderr)
     if e.scripted_opponents:
         summary["vs_scripted"] = evaluate_against_scripted(
             cfg, trainer.algos, episodes=e.scripted_episodes, seed=e.seed, device=cfg.device,
@@ -367,7 +366,7 @@ def evaluate(cfg: DictConfig) -> float:
         saved = json.loads((out / "summary.json").read_text())
         (out / "summary.json").write_text(json.dumps({**saved, **media}, indent=2))
         print(f"video: {media['video']}\nviewer: {media['viewer']}")
-    if cfg.deterministic and not summary.get("start_jitter"):
+    if cfg.deterministic and not summary["start_jitter"]:
         print("rcmac-eval: deterministic=true at the fixed start: the players' mean actions "
               "make every game the same game; set start_jitter (e.g. 10) for games that "
               "differ", file=sys.stderr)

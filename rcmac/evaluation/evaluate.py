@@ -140,14 +140,13 @@ def evaluate_algorithms(cfg, algos: dict, *, episodes: int, deterministic: bool 
     """Play ``episodes`` test games with the given group algorithms and write the results
     (``start_jitter``: of the test games, m; None: the scenario's own)."""
     torch.manual_seed(seed)
-    scenario = with_start_jitter(cfg.scenario, start_jitter)
-    env = make_env(cfg.env, scenario, seed=seed,
+    env = make_env(cfg.env, with_start_jitter(cfg.scenario, start_jitter), seed=seed,
                    num_envs=int(episodes), device=device, compile_step=False)
     policy = evaluation_policy(env, algos, hunters, evader)
     opponents = {HUNTERS: hunters or algos[HUNTERS].name, EVADER: evader or algos[EVADER].name}
     extra = {"scenario": env.scenario.name, "players": opponents,
              "deterministic": deterministic, "seed": seed,
-             "start_jitter": float(dict(to_plain(scenario)).get("start_jitter") or 0.0)}
+             "start_jitter": float(env.scenario.start_jitter)}
     try:
         eps, trajs = play_test_episodes(env, policy, deterministic=deterministic,
                                         record=trajectories)
