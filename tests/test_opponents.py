@@ -171,6 +171,28 @@ def test_best_pt_keeps_each_group_at_its_own_best_panel_and_survives_a_resume(tm
     assert state["panel"]["hunters_score"] == 0.9 and state["panel"]["evader_score"] == 0.6
 
 
+def test_a_run_from_before_per_group_bests_resumes_onto_its_best_pt(tmp_path):
+    # its checkpoint holds one joint score; best.pt holds both groups and their scores
+    from rcmac.checkpoint import load_resumable, save_checkpoint
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.max_frames=1024")
+    trainer = Trainer(cfg)
+    best = trainer.run_dir / "checkpoints" / "best.pt"
+    best.parent.mkdir(parents=True, exist_ok=True)
+    save_checkpoint({"config": {}, "kind": "best", "counters": dict(trainer.counters),
+                     "algorithms": {g: a.state_dict() for g, a in trainer.algos.items()},
+                     "panel": {"hunters_score": 0.7, "evader_score": 0.2}}, best)
+    trainer.best_panel = {"score": 0.45, **trainer.counters, "elapsed_s": 0.0}
+    trainer.save("latest")
+    again = Trainer(cfg, resume=load_resumable(tmp_path))
+    assert again.best_panel["hunters"]["score"] == 0.7
+    assert again.best_panel["evader"]["score"] == 0.2
+    again._keep_best({"hunters_score": 0.6, "evader_score": 0.3})  # the evader alone improves
+    assert again.best_panel["hunters"]["score"] == 0.7
+    assert again.best_panel["evader"]["score"] == 0.3
+
+
 def test_the_final_panel_plays_mean_actions_at_the_jittered_start_when_asked(tmp_path):
     # eval.panel_mean_jitter: the panel again with the policies' mean actions, at a jittered
     # start only (at the fixed start every mean-action game would be the same game)

@@ -306,7 +306,9 @@ class Trainer:
             kept = torch.load(best, map_location=self.device, weights_only=False)
             if "score" in self.best_panel:  # a run from before each group kept its own best
                 at = {k: v for k, v in self.best_panel.items() if k != "score"}
-                self.best_panel = {g: {"score": kept["panel"][f"{g}_score"], **at}
+                self.best_panel = {g: {"score": kept["panel"][f"{g}_score"], **at,
+                                       "panel": {k: v for k, v in kept["panel"].items()
+                                                 if k.startswith(f"{g}_")}}
                                    for g in self.learning if f"{g}_score" in kept["panel"]}
             self._best_states = {g: kept["algorithms"][g] for g in self.best_panel}
 
