@@ -30,7 +30,13 @@ from tensordict import TensorDictBase
 from tqdm.auto import tqdm
 
 from rcmac.algorithms import NonFiniteError, build_algorithms
-from rcmac.checkpoint import CheckpointError, keep_newest, link_or_copy, save_checkpoint
+from rcmac.checkpoint import (
+    CheckpointError,
+    keep_newest,
+    link_or_copy,
+    load_checkpoint,
+    save_checkpoint,
+)
 from rcmac.envs.config import make_env, to_plain
 from rcmac.envs.groups import GROUPS
 from rcmac.evaluation.metrics import EpisodeTracker, summarize
@@ -303,7 +309,7 @@ class Trainer:
         self._best_states = {}
         best = self.run_dir / "checkpoints" / "best.pt"
         if self.best_panel and best.exists():
-            kept = torch.load(best, map_location=self.device, weights_only=False)
+            kept = load_checkpoint(best, map_location=self.device)
             if "score" in self.best_panel:  # a run from before each group kept its own best
                 at = {k: v for k, v in self.best_panel.items() if k != "score"}
                 self.best_panel = {g: {"score": kept["panel"][f"{g}_score"], **at,
