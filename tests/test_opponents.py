@@ -171,6 +171,21 @@ def test_best_pt_keeps_each_group_at_its_own_best_panel_and_survives_a_resume(tm
     assert state["panel"]["hunters_score"] == 0.9 and state["panel"]["evader_score"] == 0.6
 
 
+def test_a_group_that_has_not_begun_to_learn_is_not_kept_as_best(tmp_path):
+    # train.learn_from: the evader learns from half the budget on; before that its policy is
+    # the untrained one, and its panel score then must not stand as its best
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.max_frames=1024", "+train.learn_from.evader=0.5")
+    trainer = Trainer(cfg)
+    trainer._keep_best({"hunters_score": 0.2, "evader_score": 0.9})
+    assert "hunters" in trainer.best_panel and "evader" not in trainer.best_panel
+    trainer.counters["frames"] = 512  # half the budget: the evader has begun
+    trainer._keep_best({"hunters_score": 0.1, "evader_score": 0.3})
+    assert trainer.best_panel["evader"]["score"] == 0.3
+    assert trainer.best_panel["hunters"]["score"] == 0.2
+
+
 def test_a_run_from_before_per_group_bests_resumes_onto_its_best_pt(tmp_path):
     # its checkpoint holds one joint score; best.pt holds both groups and their scores
     from rcmac.checkpoint import load_resumable, save_checkpoint

@@ -377,9 +377,13 @@ class Trainer:
         """``checkpoints/best.pt``: each learned group's policy at its own best panel score
         (the hunters' and the evader's panels are against fixed opponents, so one side's
         best moment need not be the other's); a group's panel cells, score and counters
-        in the file are those of its own best moment."""
+        in the file are those of its own best moment. A group that has not begun to learn
+        yet (``train.learn_from``) is not a candidate: its untrained policy's score would
+        otherwise stand as its best."""
+        used, start = self.budget_used(), self.cfg.train.learn_from
         improved = [g for g in self.learning
-                    if not math.isnan(s := results.get(f"{g}_score", math.nan))
+                    if used >= start.get(g, 0.0)
+                    and not math.isnan(s := results.get(f"{g}_score", math.nan))
                     and s > self.best_panel.get(g, {}).get("score", -math.inf)]
         if not improved:
             return
