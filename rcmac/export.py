@@ -63,6 +63,10 @@ class VehiclePolicy(nn.Module):
         obs = self.observation(eta, steps)
         # no batch size: it would turn the symbolic batch dimension into a constant
         td = TensorDict({(self.group, "observation"): obs}, batch_size=[])
+        # a residual policy's scripted base (docs/training.md#residual) reads the vehicles
+        n_h = self.n_vehicles - 1
+        td.set(("hunters", "eta"), eta[:, :n_h])
+        td.set(("evader", "eta"), eta[:, n_h:])
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             td = self.policy(td)
         return td.get((self.group, "action"))

@@ -16,4 +16,6 @@ grad_clip_per_network: {}  # per network, e.g. {actor: 1.0, qvalue: 10.0}
 loss_function: l2      # critic regression (torchrl DDPGLoss's default) | smooth_l1
 reward_scale: 1.0       # the critics regress on reward * reward_scale (docs/training.md#reward-scale)
 n_step: 1               # n-step returns: sum n rewards, bootstrap gamma^n ahead (docs/training.md#n-step)
+residual: null          # a scripted player of the group to correct: play clip(its action + residual_scale * the actor's) (docs/training.md#residual)
+residual_scale: 0.5
 frozen: false

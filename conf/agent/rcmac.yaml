@@ -22,4 +22,6 @@ actor_other_action: rho   # where J_pi (eq. 15) scores the actor: rho's draw it 
 actor_conditioned: true  # false: zeros in place of rho's draw at the actor's input (an ablation)
 reward_scale: 1.0       # the critics regress on reward * reward_scale (docs/training.md#reward-scale)
 n_step: 1               # n-step returns: sum n rewards, bootstrap gamma^n ahead (docs/training.md#n-step)
+residual: null          # a scripted player of the group to correct: play clip(its action + residual_scale * the actor's) (docs/training.md#residual)
+residual_scale: 0.5
 frozen: false

@@ -225,9 +225,15 @@ class LearnerConfig:
     # critic bootstraps gamma^n ahead, so a capture reaches the values n steps back per update
     n_step: int = 1
     frozen: bool = False
+    # a learned correction on top of a scripted player of the group (docs/training.md#residual):
+    # the action played is clip(a_scripted + residual_scale * a_actor, -1, 1); null: none
+    residual: str | None = None
+    residual_scale: float = 0.5
 
     def __post_init__(self):
         check_learner_config(self)
+        if not self.residual_scale > 0:
+            raise ValueError(f"residual_scale={self.residual_scale}: must be > 0")
         if not self.reward_scale > 0:
             raise ValueError(f"reward_scale={self.reward_scale}: must be > 0")
         if not (isinstance(self.n_step, int) and self.n_step >= 1):

@@ -133,8 +133,28 @@ def build_algorithm(cfg: Mapping | DictConfig, spec: GroupSpec, device, env=None
     """One group's learner from its config (see :func:`parse_algo_config`)."""
     cls, parsed = parse_algo_config(cfg, spec.group)
     if getattr(cls, "needs_env", False):
-        return cls(spec, parsed, device, env=env)
-    return cls(spec, parsed, device)
+        algo = cls(spec, parsed, device, env=env)
+    else:
+        algo = cls(spec, parsed, device)
+    residual = getattr(parsed, "residual", None)
+    if residual:
+        algo.policy = residual_policy(spec.group, algo.policy, residual,
+                                      parsed.residual_scale, env)
+    return algo
+
+
+def residual_policy(group: str, policy, base: str, scale: float, env):
+    """``policy`` as a correction on top of the scripted ``group`` player ``base``
+    (``algo.<group>.residual``, :class:`~rcmac.policies.residual.ResidualPolicy`)."""
+    from rcmac.policies import SCRIPTED_POLICIES, ResidualPolicy
+
+    table = SCRIPTED_POLICIES[group]
+    if base not in table:
+        raise ValueError(f"algo.{group}.residual={base!r}: scripted {group} are "
+                         f"{', '.join(sorted(table))}")
+    if env is None:
+        raise ValueError(f"algo.{group}.residual={base!r}: building it needs the env")
+    return ResidualPolicy(group, policy, table[base].from_env(env), scale)
 
 
 def build_algorithms(algo_cfg: Mapping, env, device, *,

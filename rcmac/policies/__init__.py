@@ -3,6 +3,7 @@
 from rcmac.policies.guide import GuideLabel
 from rcmac.policies.jump_start import JumpStart
 from rcmac.policies.mixture import MixturePolicy
+from rcmac.policies.residual import ResidualPolicy, residual_of
 from rcmac.policies.scripted import (
     EVADER_POLICIES,
     HUNTER_POLICIES,
@@ -35,11 +36,13 @@ __all__ = [
     "MixturePolicy",
     "PotentialFieldEvader",
     "PurePursuitHunters",
+    "ResidualPolicy",
     "SCRIPTED_POLICIES",
     "ScriptedPolicy",
     "StraightToTargetEvader",
     "VehicleLimits",
     "make_scripted_policy",
+    "residual_of",
     "steer",
     "steer_towards",
 ]

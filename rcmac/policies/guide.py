@@ -13,13 +13,16 @@ from tensordict.nn import TensorDictModuleBase
 
 
 class GuideLabel(TensorDictModuleBase):
-    """``policy`` plays; ``guide``'s action at the same state goes to ``(group, "guide_action")``."""
+    """``policy`` plays; ``guide``'s action at the same state goes to ``(group, label)``
+    (``guide_action`` for imitation; ``base_action`` for a residual learner's scripted base,
+    :mod:`rcmac.policies.residual`)."""
 
-    def __init__(self, group: str, policy: TensorDictModuleBase, guide: TensorDictModuleBase):
+    def __init__(self, group: str, policy: TensorDictModuleBase, guide: TensorDictModuleBase,
+                 label: str = "guide_action"):
         super().__init__()
         self.group, self.policy, self.guide = group, policy, guide
         self.action_key = (group, "action")
-        self.label_key = (group, "guide_action")
+        self.label_key = (group, label)
         self.in_keys = list(dict.fromkeys([*policy.in_keys, *guide.in_keys]))
         self.out_keys = list(dict.fromkeys([*policy.out_keys, self.label_key]))
 

@@ -40,7 +40,7 @@ from rcmac.checkpoint import (
 from rcmac.envs.config import make_env, to_plain
 from rcmac.envs.groups import GROUPS
 from rcmac.evaluation.metrics import EpisodeTracker, summarize
-from rcmac.policies import JointPolicy
+from rcmac.policies import GuideLabel, JointPolicy, residual_of
 from rcmac.training.config import (
     curriculum_config,
     imitate_config,
@@ -49,7 +49,7 @@ from rcmac.training.config import (
 )
 from rcmac.training.curriculum import curriculum_stage
 from rcmac.training.logging import MetricsLogger
-from rcmac.training.opponents import OpponentPool, guide_label, jump_start
+from rcmac.training.opponents import OpponentPool, guide_label, jump_start, scripted_player
 from rcmac.training.replay import (
     NextOtherAction,
     NStepReturn,
@@ -172,6 +172,17 @@ class Trainer:
                     f"the {g} group does not learn ({self.algos[g].name}); imitation trains a "
                     "learner's actor" if g in self.algos else "no such group"))
             members[g] = guide_label(g, members[g], i, self.env)
+        # a residual learner's replay holds its correction, recovered from the action played
+        # and the scripted base's action at the same state, labelled in every game
+        self._residual = {g: a.cfg for g, a in self.algos.items()
+                          if g in self.learning and getattr(a.cfg, "residual", None)}
+        for g, a in self._residual.items():
+            if g in self._imitate:
+                raise ValueError(f"train.imitate.{g} with algo.{g}.residual={a.residual}: the "
+                                 "imitation term would pull the correction, not the action "
+                                 "played, towards the guide; use one of the two")
+            members[g] = GuideLabel(g, members[g], scripted_player(
+                g, a.residual, f"algo.{g}.residual", self.env), label="base_action")
         self.policy = JointPolicy(members)
         # a curriculum moves game parameters from their start values to the configured
         # game's own (train.curriculum); checked here, at the first stage, not mid-run
@@ -660,6 +671,10 @@ class Trainer:
     def _transitions(self, batch, g: str):
         extra = self.algos[g].extra_keys + (("guide_action",) if g in self._imitate else ())
         td = group_transitions(batch, g, extra, flatten=False)
+        if g in self._residual:  # the learner's own action: the correction (docs/training.md#residual)
+            base = batch.get((g, "base_action"))
+            td.set((g, "action"), residual_of(td.get((g, "action")), base,
+                                              self._residual[g].residual_scale))
         if g in self.next_actions:
             td = self.next_actions[g](td, flatten=False)
         if g in self.n_steps:
