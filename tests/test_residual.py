@@ -115,3 +115,19 @@ def test_an_exported_residual_policy_plays_the_scripted_base_plus_the_correction
     torch.testing.assert_close(got, want, atol=1e-5, rtol=0)
     base = make_scripted_policy(big, "intercept", "straight").policies["hunters"]
     assert not torch.allclose(want, base(td.clone())["hunters", "action"])  # it corrects
+
+
+def test_the_team_residual_preset_is_the_team_preset_with_the_residual_for_the_guide(tmp_path):
+    # +preset=team_residual: the shield of +preset=team, the hunters a residual on the
+    # intercept, no imitation (the configuration its results in docs/training.md were run with)
+    from omegaconf import OmegaConf
+
+    from rcmac.api import compose
+
+    common = ["algo=rcmac_hunt", "scenario=b", f"run_dir={tmp_path}"]
+    new = compose(["+preset=[make_train,hunt,evader_guided,team_residual]", *common])
+    old = compose(["+preset=[make_train,hunt,evader_guided,team]", *common,
+                   "algo.hunters.residual=intercept", "~train.imitate.hunters"])
+    assert OmegaConf.to_container(new) == OmegaConf.to_container(old)
+    assert new.env.game.shield_radius == 2.0 and new.algo.hunters.residual == "intercept"
+    assert "hunters" not in new.train.imitate
