@@ -23,7 +23,7 @@ hydra:
         checkpoint     a run folder (its final.pt, else latest.pt) or a .pt file
         episodes       test games played side by side (default 500)
         hunters        scripted hunters instead of the learned ones: pursuit | intercept
-        evader         scripted evader instead of the learned one: straight | potential
+        evader         scripted evader instead of the learned one: straight | potential | evasive
         deterministic  act with the policies' means (default false: sample, as in training)
         start_jitter   the games' start jitter in m (default: the run's own test games'; with
                        deterministic=true use one > 0, or every game is the same game)
