@@ -49,7 +49,7 @@ from rcmac.training.config import (
 )
 from rcmac.training.curriculum import curriculum_stage
 from rcmac.training.logging import MetricsLogger
-from rcmac.training.opponents import OpponentPool, guide_label, jump_start, scripted_player
+from rcmac.training.opponents import OpponentPool, guide_label, jump_start
 from rcmac.training.replay import (
     NextOtherAction,
     NStepReturn,
@@ -181,8 +181,8 @@ class Trainer:
                 raise ValueError(f"train.imitate.{g} with algo.{g}.residual={a.residual}: the "
                                  "imitation term would pull the correction, not the action "
                                  "played, towards the guide; use one of the two")
-            members[g] = GuideLabel(g, members[g], scripted_player(
-                g, a.residual, f"algo.{g}.residual", self.env), label="base_action")
+            members[g] = GuideLabel(g, members[g], self.algos[g].policy.base,
+                                    label="base_action")
         self.policy = JointPolicy(members)
         # a curriculum moves game parameters from their start values to the configured
         # game's own (train.curriculum); checked here, at the first stage, not mid-run
