@@ -146,15 +146,12 @@ def build_algorithm(cfg: Mapping | DictConfig, spec: GroupSpec, device, env=None
 def residual_policy(group: str, policy, base: str, scale: float, env):
     """``policy`` as a correction on top of the scripted ``group`` player ``base``
     (``algo.<group>.residual``, :class:`~rcmac.policies.residual.ResidualPolicy`)."""
-    from rcmac.policies import SCRIPTED_POLICIES, ResidualPolicy
+    from rcmac.policies import ResidualPolicy, scripted_player
 
-    table = SCRIPTED_POLICIES[group]
-    if base not in table:
-        raise ValueError(f"algo.{group}.residual={base!r}: scripted {group} are "
-                         f"{', '.join(sorted(table))}")
     if env is None:
         raise ValueError(f"algo.{group}.residual={base!r}: building it needs the env")
-    return ResidualPolicy(group, policy, table[base].from_env(env), scale)
+    return ResidualPolicy(group, policy, scripted_player(group, base, f"algo.{group}.residual",
+                                                         env), scale)
 
 
 def build_algorithms(algo_cfg: Mapping, env, device, *,

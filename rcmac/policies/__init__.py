@@ -19,6 +19,7 @@ from rcmac.policies.scripted import (
     StraightToTargetEvader,
     VehicleLimits,
     make_scripted_policy,
+    scripted_player,
     steer,
     steer_towards,
 )
@@ -43,6 +44,7 @@ __all__ = [
     "VehicleLimits",
     "make_scripted_policy",
     "residual_of",
+    "scripted_player",
     "steer",
     "steer_towards",
 ]

@@ -439,6 +439,15 @@ EVADER_POLICIES = {"straight": StraightToTargetEvader, "potential": PotentialFie
 SCRIPTED_POLICIES = {"hunters": HUNTER_POLICIES, "evader": EVADER_POLICIES}
 
 
+def scripted_player(group: str, name: str, where: str, env) -> ScriptedPolicy:
+    """The scripted ``group`` player ``name`` for ``env``; an unknown name fails naming the
+    config key ``where`` and the choices."""
+    table = SCRIPTED_POLICIES[group]
+    if name not in table:
+        raise ValueError(f"{where}={name!r}: scripted {group} are {', '.join(sorted(table))}")
+    return table[name].from_env(env)
+
+
 def make_scripted_policy(
     env,
     hunters: str = "intercept",

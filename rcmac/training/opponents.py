@@ -29,6 +29,7 @@ from rcmac.policies import (
     GuideLabel,
     JumpStart,
     MixturePolicy,
+    scripted_player,
 )
 
 
@@ -174,12 +175,3 @@ def guide_label(group: str, policy: TensorDictModuleBase, cfg, env) -> GuideLabe
     :class:`~rcmac.training.config.ImitateConfig`)."""
     return GuideLabel(group, policy,
                       scripted_player(group, cfg.policy, f"train.imitate.{group}.policy", env))
-
-
-def scripted_player(group: str, name: str, where: str, env) -> TensorDictModuleBase:
-    """The scripted ``group`` player ``name`` for ``env``; an unknown name fails naming the
-    config key ``where`` and the choices."""
-    table = SCRIPTED_POLICIES[group]
-    if name not in table:
-        raise ValueError(f"{where}={name!r}: scripted {group} are {', '.join(sorted(table))}")
-    return table[name].from_env(env)
