@@ -79,9 +79,33 @@ def test_residual_configs_are_checked(tmp_path):
     evader = Trainer(compose_cfg(tmp_path / "d", "algo.evader.residual=evasive"))
     assert isinstance(evader.algos["evader"].policy, ResidualPolicy)
     assert not isinstance(evader.algos["hunters"].policy, ResidualPolicy)
-    with pytest.raises(ValueError, match="use one of the two"):
-        Trainer(compose_cfg(tmp_path / "c", "algo.hunters.residual=intercept",
-                            "+train.imitate.hunters={policy:intercept}"))
+
+
+def test_an_imitating_residual_learner_is_pulled_towards_the_correction_that_plays_the_guide(
+        tmp_path):
+    # the guide's label is turned into the correction that plays it: with the base as the
+    # guide, r = 0 (the learner is held near the scripted player it corrects)
+    from rcmac.training.trainer import Trainer
+
+    for guide, name in (("intercept", "base"), ("pursuit", "other")):
+        cfg = compose_cfg(tmp_path / name, "train.episodes=100000", "train.max_frames=256",
+                          "algo.hunters.residual=intercept", "algo.hunters.residual_scale=0.5",
+                          f"+train.imitate.hunters={{policy:{guide},weight:3.0,floor:1.0}}")
+        trainer = Trainer(cfg)
+        seen = []
+        step = trainer._step
+        trainer._step = lambda batch, seen=seen, step=step: (seen.append(batch.clone()),
+                                                             step(batch))[1]
+        trainer.train()
+        batch = seen[-1]
+        stored = trainer._transitions(batch, "hunters")["hunters", "guide_action"]
+        want = residual_of(batch["hunters", "guide_action"], batch["hunters", "base_action"], 0.5)
+        torch.testing.assert_close(stored, want.reshape(stored.shape))
+        if guide == "intercept":
+            assert stored.abs().max() == 0
+        else:
+            assert stored.abs().max() > 0.1
+        assert trainer.algos["hunters"].imitation_weight == 1.0  # the floor, at the end
 
 
 def test_an_exported_residual_policy_plays_the_scripted_base_plus_the_correction(tmp_path):

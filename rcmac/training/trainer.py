@@ -176,11 +176,9 @@ class Trainer:
         # and the scripted base's action at the same state, labelled in every game
         self._residual = {g: a.cfg for g, a in self.algos.items()
                           if g in self.learning and getattr(a.cfg, "residual", None)}
-        for g, a in self._residual.items():
-            if g in self._imitate:
-                raise ValueError(f"train.imitate.{g} with algo.{g}.residual={a.residual}: the "
-                                 "imitation term would pull the correction, not the action "
-                                 "played, towards the guide; use one of the two")
+        # (an imitating residual learner's guide label is turned into the correction that
+        # plays the guide's action, in _transitions: with the base as guide, a pull to r = 0)
+        for g in self._residual:
             members[g] = GuideLabel(g, members[g], self.algos[g].policy.base,
                                     label="base_action")
         self.policy = JointPolicy(members)
@@ -673,8 +671,10 @@ class Trainer:
         td = group_transitions(batch, g, extra, flatten=False)
         if g in self._residual:  # the learner's own action: the correction (docs/training.md#residual)
             base = batch.get((g, "base_action"))
-            td.set((g, "action"), residual_of(td.get((g, "action")), base,
-                                              self._residual[g].residual_scale))
+            scale = self._residual[g].residual_scale
+            td.set((g, "action"), residual_of(td.get((g, "action")), base, scale))
+            if g in self._imitate:  # the guide's action as a correction of the base
+                td.set((g, "guide_action"), residual_of(td.get((g, "guide_action")), base, scale))
         if g in self.next_actions:
             td = self.next_actions[g](td, flatten=False)
         if g in self.n_steps:
