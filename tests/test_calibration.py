@@ -156,3 +156,20 @@ def test_cli_names_a_missing_checkpoint(tmp_path, capsys):
 def test_the_command_is_declared():
     text = (ROOT / "pyproject.toml").read_text()
     assert '\nrcmac-calibrate = "rcmac.evaluation.calibration:main"\n' in text
+
+
+def test_a_residual_learners_critic_reads_its_correction():
+    # the learner's replay holds the correction r, so must the critic's inputs here: the
+    # intercept hunters' own play is the correction 0 of a residual on the intercept
+    cfg = rcmac.compose([*TINY_RUN, "algo=masac", "algo.hunters.residual=intercept"])
+    env = rcmac.make_env("b", num_envs=3, overrides=["env.game.max_steps=30"])
+    learner = build_algorithms(dict(cfg.algo), env, "cpu", warm_start=False)["hunters"]
+    with torch.no_grad():
+        roll = env.rollout(5, make_scripted_policy(env, "intercept", "straight"),
+                           break_when_any_done=False)
+        inputs = critic_inputs(roll, "hunters", learner.policy)
+        played = critic_inputs(roll, "hunters")
+    assert torch.equal(inputs["hunters", "action"], torch.zeros_like(played["hunters", "action"]))
+    assert played["hunters", "action"].abs().max() > 0.1
+    assert torch.equal(inputs["hunters", "other_action"], played["hunters", "other_action"])
+    assert torch.equal(roll["hunters", "action"], played["hunters", "action"])  # untouched

@@ -46,7 +46,14 @@ from rcmac.envs.rules import Outcome
 from rcmac.evaluation.loading import load_algorithms
 from rcmac.evaluation.stats import json_safe
 from rcmac.modules import other_actions
-from rcmac.policies import EVADER_POLICIES, HUNTER_POLICIES, SCRIPTED_POLICIES, JointPolicy
+from rcmac.policies import (
+    EVADER_POLICIES,
+    HUNTER_POLICIES,
+    SCRIPTED_POLICIES,
+    JointPolicy,
+    ResidualPolicy,
+    residual_of,
+)
 
 #: the default distance bands' edges (m): [0, 3), [3, 10), [10, 30), [30, 100), [100, inf)
 BANDS = (0.0, 3.0, 10.0, 30.0, 100.0, math.inf)
@@ -80,12 +87,20 @@ def band_labels(edges: Sequence[float]) -> list[str]:
     return [f"{fmt(lo)}-{fmt(hi)}" for lo, hi in zip(edges[:-1], edges[1:], strict=True)]
 
 
-def critic_inputs(rollout, group: str) -> TensorDict:
+def critic_inputs(rollout, group: str, policy=None) -> TensorDict:
     """What ``group``'s critic and actor read at each step of a ``[E, T]`` rollout: ``state``
     and per agent ``observation``, ``action`` and the others' played ``other_action``
-    (``a_-i``), laid out as the replay's transitions (:mod:`rcmac.training.replay`)."""
+    (``a_-i``), laid out as the replay's transitions (:mod:`rcmac.training.replay`). Where
+    ``policy`` (the group's learned policy) is a residual on a scripted player
+    (docs/training.md#residual), the group's own ``action`` is the correction that plays the
+    action played, as in the learner's replay; the others see the action played."""
     actions = {g: rollout.get((g, "action")) for g in GROUPS}
-    per_agent = {"observation": rollout.get((group, "observation")), "action": actions[group],
+    own = actions[group]
+    if isinstance(policy, ResidualPolicy):
+        flat = rollout.reshape(-1).clone(False)
+        base = policy.base(flat).get((group, "action")).reshape(own.shape)
+        own = residual_of(own, base, policy.scale)
+    per_agent = {"observation": rollout.get((group, "observation")), "action": own,
                  "other_action": other_actions(actions, group, list(GROUPS))}
     bs = rollout.batch_size
     n = actions[group].shape[-2]
@@ -151,7 +166,7 @@ def critic_calibration(checkpoint: str | Path, *, group: str = HUNTERS,
     with set_exploration_type(kind):
         rollout = env.rollout(steps, policy, break_when_any_done=False)
 
-    batch = critic_inputs(rollout, group)  # [E, T]
+    batch = critic_inputs(rollout, group, algo.policy)  # [E, T]
     done = rollout.get(("next", "done")).squeeze(-1)
     alive, finished = first_game_mask(done)
     counted = alive & finished.unsqueeze(1)  # [E, T]
