@@ -155,3 +155,31 @@ def test_the_team_residual_preset_is_the_team_preset_with_the_residual_for_the_g
     assert OmegaConf.to_container(new) == OmegaConf.to_container(old)
     assert new.env.game.shield_radius == 2.0 and new.algo.hunters.residual == "intercept"
     assert "hunters" not in new.train.imitate
+
+
+def test_a_scale_per_action_component_keeps_the_base_where_it_is_0(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    env = AUVHuntEnv("B", num_envs=6, seed=0, start_jitter=20.0)
+    td = env.reset()
+    base = make_scripted_policy(env, "intercept", "straight").policies["hunters"]
+    want_base = base(td.clone())["hunters", "action"]
+    r = torch.tensor([-1.0, 0.4, 1.0])
+    out = ResidualPolicy("hunters", Constant(r), base, scale=[0.0, 0.5, 0.25])(td.clone())
+    played = out["hunters", "action"]
+    torch.testing.assert_close(played[..., 0], want_base[..., 0])  # forward speed: the base's
+    torch.testing.assert_close(played[..., 1:], (want_base[..., 1:] + torch.tensor([0.2, 0.25]))
+                               .clamp(-1, 1))
+    got = residual_of(played, want_base, torch.tensor([0.0, 0.5, 0.25]))
+    assert torch.equal(got[..., 0], torch.zeros_like(got[..., 0]))
+    inside = (want_base[..., 1] + 0.2).abs() < 1
+    torch.testing.assert_close(got[..., 1][inside], torch.full_like(got[..., 1][inside], 0.4))
+    trainer = Trainer(compose_cfg(tmp_path / "a", "algo.hunters.residual=intercept",
+                                  "algo.hunters.residual_scale=[0,0.5,0.5]"))
+    torch.testing.assert_close(trainer.algos["hunters"].policy.scale,
+                               torch.tensor([0.0, 0.5, 0.5]))
+    for bad, match in (("[0,0,0]", "at least one > 0"), ("[0.5,-0.1,0.5]", "at least one > 0"),
+                       ("[0.5,0.5]", "one number per action component, 3")):
+        with pytest.raises(ValueError, match=match):
+            Trainer(compose_cfg(tmp_path / f"bad{len(match)}", "algo.hunters.residual=intercept",
+                                f"algo.hunters.residual_scale={bad}"))

@@ -137,13 +137,18 @@ def build_algorithm(cfg: Mapping | DictConfig, spec: GroupSpec, device, env=None
     else:
         algo = cls(spec, parsed, device)
     residual = getattr(parsed, "residual", None)
+    scale = getattr(parsed, "residual_scale", None)
+    if residual and isinstance(scale, (list, tuple)) and len(scale) != spec.action_dim:
+        raise ValueError(f"algo.{spec.group}.residual_scale={list(scale)}: one number per "
+                         f"action component, {spec.action_dim} (forward speed, vertical speed, "
+                         "heading)")
     if residual:
         algo.policy = residual_policy(spec.group, algo.policy, residual,
                                       parsed.residual_scale, env)
     return algo
 
 
-def residual_policy(group: str, policy, base: str, scale: float, env):
+def residual_policy(group: str, policy, base: str, scale, env):
     """``policy`` as a correction on top of the scripted ``group`` player ``base``
     (``algo.<group>.residual``, :class:`~rcmac.policies.residual.ResidualPolicy`)."""
     from rcmac.policies import ResidualPolicy, scripted_player

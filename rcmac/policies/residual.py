@@ -21,14 +21,19 @@ from tensordict.nn import TensorDictModuleBase
 class ResidualPolicy(TensorDictModuleBase):
     """``policy``'s action ``r`` added, times ``scale``, to ``base``'s action at the same state;
     the sum is clipped to the action box [-1, 1]. ``policy``'s action goes to
-    ``(group, "residual")`` beside it."""
+    ``(group, "residual")`` beside it. ``scale``: a number > 0, or one number >= 0 per action
+    component (0: that component is the base's, whatever ``r`` is)."""
 
     def __init__(self, group: str, policy: TensorDictModuleBase, base: TensorDictModuleBase,
-                 scale: float):
+                 scale):
         super().__init__()
-        if not scale > 0:
-            raise ValueError(f"residual scale {scale}: must be > 0")
-        self.group, self.policy, self.base, self.scale = group, policy, base, float(scale)
+        values = torch.as_tensor(scale, dtype=torch.float32)
+        if values.dim() > 1 or not torch.isfinite(values).all() or (values < 0).any() \
+                or not (values > 0).any():
+            raise ValueError(f"residual scale {scale}: must be > 0, or one number >= 0 per "
+                             "action component with at least one > 0")
+        self.group, self.policy, self.base = group, policy, base
+        self.register_buffer("scale", values, persistent=False)  # from the config, not the weights
         self.action_key = (group, "action")
         self.in_keys = list(dict.fromkeys([*policy.in_keys, *base.in_keys]))
         self.out_keys = list(dict.fromkeys([*policy.out_keys, (group, "residual")]))
@@ -42,7 +47,11 @@ class ResidualPolicy(TensorDictModuleBase):
         return out
 
 
-def residual_of(action: torch.Tensor, base: torch.Tensor, scale: float) -> torch.Tensor:
+def residual_of(action: torch.Tensor, base: torch.Tensor, scale) -> torch.Tensor:
     """The correction ``r`` in [-1, 1] that, added to ``base`` times ``scale``, plays
-    ``action``: the learned policy's own output where the sum was inside the action box."""
-    return ((action - base) / scale).clamp(-1.0, 1.0)
+    ``action``: the learned policy's own output where the sum was inside the action box; 0 in
+    a component whose scale is 0 (nothing there is the learner's)."""
+    scale = torch.as_tensor(scale, dtype=action.dtype, device=action.device)
+    free = scale > 0
+    r = (action - base) / torch.where(free, scale, torch.ones_like(scale))
+    return torch.where(free, r, torch.zeros_like(r)).clamp(-1.0, 1.0)

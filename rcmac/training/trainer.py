@@ -671,7 +671,7 @@ class Trainer:
         td = group_transitions(batch, g, extra, flatten=False)
         if g in self._residual:  # the learner's own action: the correction (docs/training.md#residual)
             base = batch.get((g, "base_action"))
-            scale = self._residual[g].residual_scale
+            scale = self.algos[g].policy.scale
             td.set((g, "action"), residual_of(td.get((g, "action")), base, scale))
             if g in self._imitate:  # the guide's action as a correction of the base
                 td.set((g, "guide_action"), residual_of(td.get((g, "guide_action")), base, scale))
