@@ -9,7 +9,6 @@ calls :meth:`Algorithm.update` with minibatches of this group's transitions.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -235,6 +234,8 @@ class LearnerConfig:
 
     def __post_init__(self):
         check_learner_config(self)
+        from rcmac.policies.residual import check_residual_scale
+
         check_residual_scale(self.residual_scale)
         if not self.reward_scale > 0:
             raise ValueError(f"reward_scale={self.reward_scale}: must be > 0")
@@ -257,19 +258,6 @@ class SoftLearnerConfig(LearnerConfig):
         if not self.alpha_init > 0:
             raise ValueError(f"alpha_init={self.alpha_init}: must be > 0")
         check_target_entropy(self.target_entropy)
-
-
-def check_residual_scale(scale) -> None:
-    """``residual_scale``: a number > 0, or a list of numbers >= 0, one per action component,
-    at least one of them > 0."""
-    values = list(scale) if isinstance(scale, (list, tuple)) else [scale]
-    ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-             for v in values)
-    if not ok or not values or (not isinstance(scale, (list, tuple)) and not scale > 0) \
-            or any(v < 0 for v in values) or not any(v > 0 for v in values):
-        raise ValueError(f"residual_scale={scale}: must be > 0, or a list of one number >= 0 "
-                         "per action component (forward speed, vertical speed, heading) with "
-                         "at least one > 0")
 
 
 def check_learner_config(cfg) -> None:

@@ -13,9 +13,25 @@ scripted player, are learned from as well), while the other groups see the actio
 
 from __future__ import annotations
 
+import math
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
+
+
+def check_residual_scale(scale) -> None:
+    """``scale``: a number > 0, or a list of numbers >= 0, one per action component, at least
+    one of them > 0 (``algo.<group>.residual_scale``)."""
+    many = isinstance(scale, (list, tuple))
+    values = list(scale) if many else [scale]
+    ok = bool(values) and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                              and math.isfinite(v) for v in values)
+    if not ok or (not many and not scale > 0) or any(v < 0 for v in values) \
+            or not any(v > 0 for v in values):
+        raise ValueError(f"residual_scale={scale}: must be > 0, or a list of one number >= 0 "
+                         "per action component (forward speed, vertical speed, heading) with "
+                         "at least one > 0")
 
 
 class ResidualPolicy(TensorDictModuleBase):
@@ -27,11 +43,8 @@ class ResidualPolicy(TensorDictModuleBase):
     def __init__(self, group: str, policy: TensorDictModuleBase, base: TensorDictModuleBase,
                  scale):
         super().__init__()
+        check_residual_scale(scale)
         values = torch.as_tensor(scale, dtype=torch.float32)
-        if values.dim() > 1 or not torch.isfinite(values).all() or (values < 0).any() \
-                or not (values > 0).any():
-            raise ValueError(f"residual scale {scale}: must be > 0, or one number >= 0 per "
-                             "action component with at least one > 0")
         self.group, self.policy, self.base = group, policy, base
         self.register_buffer("scale", values, persistent=False)  # from the config, not the weights
         self.action_key = (group, "action")

@@ -174,8 +174,8 @@ class Trainer:
             members[g] = guide_label(g, members[g], i, self.env)
         # a residual learner's replay holds its correction, recovered from the action played
         # and the scripted base's action at the same state, labelled in every game
-        self._residual = {g: a.cfg for g, a in self.algos.items()
-                          if g in self.learning and getattr(a.cfg, "residual", None)}
+        self._residual = [g for g, a in self.algos.items()
+                          if g in self.learning and getattr(a.cfg, "residual", None)]
         # (an imitating residual learner's guide label is turned into the correction that
         # plays the guide's action, in _transitions: with the base as guide, a pull to r = 0)
         for g in self._residual:
