@@ -49,10 +49,10 @@ from rcmac.modules import other_actions
 from rcmac.policies import (
     EVADER_POLICIES,
     HUNTER_POLICIES,
-    SCRIPTED_POLICIES,
     JointPolicy,
     ResidualPolicy,
     residual_of,
+    scripted_player,
 )
 
 #: the default distance bands' edges (m): [0, 3), [3, 10), [10, 30), [30, 100), [100, inf)
@@ -111,10 +111,10 @@ def critic_inputs(rollout, group: str, policy=None) -> TensorDict:
 def _side_policy(name: str, group: str, env, algos):
     if name == LEARNED:
         return algos[group].policy
-    if name not in SCRIPTED_POLICIES[group]:
-        raise ValueError(f"{group}={name!r}: one of {', '.join(sorted(SCRIPTED_POLICIES[group]))} "
-                         f"or {LEARNED!r} (the checkpoint's own policy)")
-    return SCRIPTED_POLICIES[group][name].from_env(env)
+    try:
+        return scripted_player(group, name, group, env)
+    except ValueError as err:
+        raise ValueError(f"{err}, or {LEARNED!r} (the checkpoint's own policy)") from None
 
 
 def _nearest_distance(rollout) -> torch.Tensor:
