@@ -143,8 +143,7 @@ def build_algorithm(cfg: Mapping | DictConfig, spec: GroupSpec, device, env=None
                          f"action component, {spec.action_dim} (forward speed, vertical speed, "
                          "heading)")
     if residual:
-        algo.policy = residual_policy(spec.group, algo.policy, residual,
-                                      parsed.residual_scale, env)
+        algo.policy = residual_policy(spec.group, algo.policy, residual, scale, env)
     return algo
 
 
