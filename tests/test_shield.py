@@ -64,6 +64,40 @@ def test_the_shield_steers_two_hunters_on_a_collision_course_apart():
     assert shielded[0], "the shield acts as soon as the pair's closest approach is within 2 m"
 
 
+def test_a_hunter_with_the_right_of_way_keeps_its_action_and_the_other_gives_way():
+    eta = torch.zeros(1, 2, 7)
+    eta[0, 1, 0] = 6.0            # 6 m apart on the x axis ...
+    eta[0, 0, 4] = 2.6            # ... flying at each other
+    eta[0, 1, 3], eta[0, 1, 4] = math.pi, 2.6
+    action = torch.zeros(1, 2, 3)
+    both, shielded = shield_actions(eta, action, LIMITS, radius=2.0)
+    assert shielded.all() and not torch.equal(both[0, 0], action[0, 0])
+    out, shielded = shield_actions(eta, action, LIMITS, radius=2.0,
+                                   right_of_way=torch.tensor([[True, False]]))
+    assert shielded.tolist() == [[False, True]]
+    assert torch.equal(out[0, 0], action[0, 0])
+    assert torch.equal(out[0, 1], both[0, 1])
+
+
+def test_with_the_right_of_way_the_hunter_nearest_the_evader_holds_its_course():
+    """Two hunters head-on, the evader behind hunter 0: behind the shield with
+    ``shield_right_of_way`` hunter 0 flies on as it chose, hunter 1 turns away alone, and
+    they do not collide."""
+    headings = {}
+    for right_of_way in (False, True):
+        env = AUVHuntEnv(scenario="random", n_hunters=2, num_envs=4, seed=0, shield_radius=2.0,
+                         shield_right_of_way=right_of_way)
+        td = start_from(env, [eta_row(100, 100, 100, 0.0, 2.6),
+                              eta_row(112, 100, 100, math.pi, 2.6)], eta_row(60, 100, 100))
+        for _ in range(8):
+            td = act(env, td)
+            assert int(td["outcome"][0]) == int(Outcome.RUNNING)
+        headings[right_of_way] = td["hunters", "eta"][0, :, 3]
+    assert float(headings[True][0]) == 0.0       # its zero action, as chosen
+    assert float(headings[False][0]) != 0.0      # without the right of way both turn
+    assert float(headings[True][1]) != math.pi
+
+
 def _scenario_c(shield_radius: float, separation: float) -> tuple[float, float]:
     """The intercept hunters (with their own separation push of ``separation`` m) against the
     potential-field evader in scenario C: the share of games ending in a hunter collision,

@@ -27,6 +27,8 @@ game:
   shield_push_radius: 4.0           # ... and pushes it apart with a push of this radius (m)
   shield_lookahead: 2.0             # ... looking this far ahead for a pair's closest approach (s)
   shield_gain: 2.0                  # ... this hard against the hunter's own direction
+  shield_right_of_way: false        # ... except the hunter nearest the evader, which keeps its
+                                    # action while the others give way (docs/game.md#right-of-way)
 reward:
   encircle_radius: 10.0
   encircle_reward: 1.0

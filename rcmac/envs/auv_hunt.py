@@ -375,10 +375,15 @@ class AUVHuntEnv(EnvBase):
     def _advance_eager(self, eta_prev, steps, hunter_action, evader_action):
         """One step of every game as pure tensor ops (compiled when ``compile_step=True``)."""
         game, nh = self.game, self.n_hunters
+        right_of_way = None
+        if game.shield_right_of_way and game.shield_radius > 0:
+            # the hunter nearest the evader keeps its action, the others give way to it
+            dist = torch.linalg.vector_norm(eta_prev[:3, :nh] - eta_prev[:3, nh:], dim=0)
+            right_of_way = torch.nn.functional.one_hot(dist.argmin(0), nh).bool()  # [B, nh]
         hunter_action, shielded = shield_actions(
             eta_prev[:, :nh].permute(2, 1, 0), hunter_action.to(eta_prev.dtype),
             self._hunter_limits, radius=game.shield_radius, push_radius=game.shield_push_radius,
-            lookahead=game.shield_lookahead, gain=game.shield_gain,
+            lookahead=game.shield_lookahead, gain=game.shield_gain, right_of_way=right_of_way,
         )
         action = torch.cat((hunter_action, evader_action), dim=1).to(eta_prev.dtype)
         action = action.permute(2, 1, 0)  # [3, n, B] physics layout

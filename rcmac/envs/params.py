@@ -75,6 +75,9 @@ class GameParams:
         shield_push_radius: the radius (m) of the push that steers it apart.
         shield_lookahead: how far ahead (s) the shield looks for a pair's closest approach.
         shield_gain: the strength of its push against the hunter's own intended direction.
+        shield_right_of_way: the hunter nearest the evader keeps its action (it is the one
+            making contact) and the others give way to it alone; false: every hunter of a
+            pair is steered.
     """
 
     box: tuple[float, float, float] = (500.0, 500.0, 200.0)
@@ -100,6 +103,7 @@ class GameParams:
     shield_push_radius: float = 4.0
     shield_lookahead: float = 2.0
     shield_gain: float = 2.0
+    shield_right_of_way: bool = False
 
     def __post_init__(self) -> None:
         self.box = tuple(float(b) for b in self.box)

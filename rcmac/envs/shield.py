@@ -60,7 +60,8 @@ def separation_push(pos: torch.Tensor, vel: torch.Tensor | None, radius: float,
 
 def shield_actions(eta: torch.Tensor, action: torch.Tensor, limits: VehicleLimits, *,
                    radius: float, push_radius: float = 4.0, lookahead: float = 2.0,
-                   gain: float = 2.0) -> tuple[torch.Tensor, torch.Tensor]:
+                   gain: float = 2.0, right_of_way: torch.Tensor | None = None,
+                   ) -> tuple[torch.Tensor, torch.Tensor]:
     """The hunters' actions with the separation shield, and where it acted.
 
     Args:
@@ -74,6 +75,9 @@ def shield_actions(eta: torch.Tensor, action: torch.Tensor, limits: VehicleLimit
             hunter whose closest approach is within it (at least ``radius``).
         lookahead: how far ahead (s) the closest approach is looked for.
         gain: the push's strength against the hunter's own intended direction (unit length).
+        right_of_way: ``[..., n]`` bool, or None: hunters that keep their action even where
+            the shield would steer them (the one closing on the evader), the others of the
+            pair giving way alone.
 
     Returns:
         ``(action, shielded)``: ``[..., n, 3]`` the actions to execute (unchanged where the
@@ -91,6 +95,8 @@ def shield_actions(eta: torch.Tensor, action: torch.Tensor, limits: VehicleLimit
     diff, dist = closest_separations(eta[..., :3], vel, lookahead)
     push = _push(diff, dist, max(push_radius, radius))
     shielded = (dist < radius).any(-2).squeeze(-1)
+    if right_of_way is not None:
+        shielded = shielded & ~right_of_way
     speed = torch.linalg.vector_norm(vel, dim=-1)
     heading = vel / speed.unsqueeze(-1).clamp_min(_EPS)
     steered = steer_towards(eta, heading + gain * push, limits, speed=speed)
