@@ -157,6 +157,22 @@ def test_the_team_residual_preset_is_the_team_preset_with_the_residual_for_the_g
     assert "hunters" not in new.train.imitate
 
 
+def test_the_team_anchored_preset_adds_the_guide_and_the_right_of_way(tmp_path):
+    # +preset=team_anchored: team_residual, the intercept as the residual's guide (+preset=guided),
+    # the shield's right of way; nothing else differs
+    from omegaconf import OmegaConf
+
+    from rcmac.api import compose
+
+    common = ["algo=rcmac_hunt", "scenario=c", f"run_dir={tmp_path}"]
+    new = compose(["+preset=[make_train,hunt,evader_guided,team_anchored]", *common])
+    old = compose(["+preset=[make_train,hunt,evader_guided,team_residual]", *common,
+                   "+train.imitate.hunters={policy: intercept, weight: 10, until: 0.5, floor: 2}",
+                   "env.game.shield_right_of_way=true"])
+    assert OmegaConf.to_container(new) == OmegaConf.to_container(old)
+    assert new.algo.hunters.residual == "intercept" and new.env.game.shield_radius == 2.0
+
+
 def test_a_scale_per_action_component_keeps_the_base_where_it_is_0(tmp_path):
     from rcmac.training.trainer import Trainer
 
