@@ -89,3 +89,32 @@ def test_imitation_weight_falls_to_its_floor_and_stays(tmp_path):
         trainer._schedule_imitation()
         seen.append(trainer.algos["hunters"].imitation_weight)
     assert seen == pytest.approx([10.0, 6.0, 2.0, 2.0, 2.0])
+
+
+def test_rcmac_imitation_at_rho_draws_pulls_the_actor_where_it_acts_in_training(tmp_path):
+    # imitate_at=rho_draw: the pulled action is the actor's mean at a fresh draw of rho, not
+    # at rho's mean (the test-time action), and the gradient reaches the actor only
+    from rcmac.algorithms.rcmac import RCMACConfig
+    from rcmac.training.trainer import Trainer
+
+    with pytest.raises(ValueError, match="imitate_at"):
+        RCMACConfig(imitate_at="rho")
+    cfg = compose_cfg(tmp_path, "train.episodes=100000", "train.max_frames=256",
+                      "train.batch_size=64", "agent@algo.hunters=rcmac",
+                      "algo.hunters.imitate_at=rho_draw", "agent@algo.evader=scripted",
+                      "algo.evader.policy=straight",
+                      "+train.imitate.hunters={policy:intercept,weight:10,until:0.8}",
+                      drop=("algo.evader.num_cells", "train.episodes"))
+    trainer = Trainer(cfg)
+    trainer.train()
+    hunters = trainer.algos["hunters"]
+    batch = trainer.buffers["hunters"].sample()
+    torch.manual_seed(0)
+    drawn = hunters.imitation_action(batch)
+    assert not torch.allclose(drawn, hunters.deterministic_action(batch).detach())
+    hunters.imitation_weight = 1.0  # past `until` the schedule has it at 0
+    hunters._actor.zero_grad(set_to_none=True)
+    hunters._competitor.zero_grad(set_to_none=True)
+    hunters.imitation_terms(batch)["loss_imitation"].backward()
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in hunters._actor.parameters())
+    assert all(p.grad is None for p in hunters._competitor.parameters())

@@ -101,6 +101,11 @@ class Algorithm(nn.Module):
         with the gradient reaching the actor only (the imitation term's input)."""
         raise NotImplementedError(f"{self.name}: has no actor to imitate with")
 
+    def imitation_action(self, batch: TensorDictBase) -> torch.Tensor:
+        """The action the imitation term pulls towards the guide's label: the deterministic
+        action unless an algorithm says otherwise (RCMAC's ``imitate_at``)."""
+        return self.deterministic_action(batch)
+
     def critic_value(self, batch: TensorDictBase) -> torch.Tensor:
         """The critic's ``Q(s, a_i, a_-i)`` at the batch's ``state``, ``(group, "action")`` and
         ``(group, "other_action")``, the minimum over twin critics, ``[*B, n_agents]``, in the
@@ -109,13 +114,14 @@ class Algorithm(nn.Module):
         raise NotImplementedError(f"{self.name}: has no critic")
 
     def imitation_terms(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
-        """``loss_imitation = w * mean sum_d (a_d - a_guide_d)^2`` and the unweighted
+        """``loss_imitation = w * mean sum_d (a_d - a_guide_d)^2`` (``a`` the
+        :meth:`imitation_action`) and the unweighted
         ``imitation_mse``, where the batch holds the guide's labels ``(group, "guide_action")``
         (``train.imitate``); nothing where it does not."""
         label = batch.get((self.spec.group, "guide_action"), None)
         if label is None:
             return {}
-        mse = (self.deterministic_action(batch) - label).pow(2).sum(-1).mean()
+        mse = (self.imitation_action(batch) - label).pow(2).sum(-1).mean()
         return {"loss_imitation": self.imitation_weight * mse, "imitation_mse": mse.detach()}
 
     def scale_reward(self, batch: TensorDictBase) -> TensorDictBase:

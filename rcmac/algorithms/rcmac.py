@@ -36,6 +36,8 @@ from rcmac.objectives.rcmac import (
     TARGET_OTHER_ACTIONS,
 )
 
+IMITATE_AT = ("rho_mean", "rho_draw")
+
 
 @dataclass
 class RCMACConfig(SoftLearnerConfig):
@@ -56,6 +58,10 @@ class RCMACConfig(SoftLearnerConfig):
     actor_other_action: str = "rho"
     # false: the actor gets zeros in place of rho's draw (an ablation of the conditioning)
     actor_conditioned: bool = True
+    # where train.imitate scores the actor's mean action: conditioned on rho's mean (as it
+    # acts in a test) or on a fresh draw of rho (as it acts in training games;
+    # docs/training.md#imitation)
+    imitate_at: str = "rho_mean"
 
     def __post_init__(self):
         super().__post_init__()
@@ -64,7 +70,8 @@ class RCMACConfig(SoftLearnerConfig):
         for key, allowed in (("rho_action", RHO_ACTIONS),
                              ("competitor_mode", COMPETITOR_MODES),
                              ("target_other_action", TARGET_OTHER_ACTIONS),
-                             ("actor_other_action", ACTOR_OTHER_ACTIONS)):
+                             ("actor_other_action", ACTOR_OTHER_ACTIONS),
+                             ("imitate_at", IMITATE_AT)):
             if getattr(self, key) not in allowed:
                 raise ValueError(f"{key}={getattr(self, key)!r}: one of {', '.join(allowed)}")
         if not self.prior_weight_decay >= 0:
@@ -134,6 +141,17 @@ class RCMAC(Algorithm):
         obs = batch.get((self.spec.group, "observation"))
         with torch.no_grad():
             predicted = self._competitor.sample(obs, deterministic=True).action
+        return self._actor.sample(obs, predicted, deterministic=True).action
+
+    def imitation_action(self, batch: TensorDictBase):
+        """The action ``train.imitate`` pulls: :meth:`deterministic_action`, or with
+        ``imitate_at=rho_draw`` ``tanh(loc_pi(o_i, â_-i))`` at a fresh draw ``â_-i`` of rho
+        (detached), the input the actor acts on in training games."""
+        if self.cfg.imitate_at == "rho_mean":
+            return self.deterministic_action(batch)
+        obs = batch.get((self.spec.group, "observation"))
+        with torch.no_grad():
+            predicted = self._competitor.sample(obs, deterministic=False).action
         return self._actor.sample(obs, predicted, deterministic=True).action
 
     def critic_value(self, batch: TensorDictBase) -> torch.Tensor:
