@@ -138,20 +138,18 @@ class RCMAC(Algorithm):
     def deterministic_action(self, batch: TensorDictBase):
         """``tanh(loc_pi(o_i, â_-i))`` with ``â_-i = tanh(loc_rho(o_i))`` (as it acts in a test),
         rho's draw detached: the imitation term trains the actor only."""
-        obs = batch.get((self.spec.group, "observation"))
-        with torch.no_grad():
-            predicted = self._competitor.sample(obs, deterministic=True).action
-        return self._actor.sample(obs, predicted, deterministic=True).action
+        return self._actor_mean(batch, rho_mean=True)
 
     def imitation_action(self, batch: TensorDictBase):
         """The action ``train.imitate`` pulls: :meth:`deterministic_action`, or with
-        ``imitate_at=rho_draw`` ``tanh(loc_pi(o_i, â_-i))`` at a fresh draw ``â_-i`` of rho
-        (detached), the input the actor acts on in training games."""
-        if self.cfg.imitate_at == "rho_mean":
-            return self.deterministic_action(batch)
+        ``imitate_at=rho_draw`` the actor's mean at a fresh draw ``â_-i`` of rho (detached),
+        the input the actor acts on in training games."""
+        return self._actor_mean(batch, rho_mean=self.cfg.imitate_at == "rho_mean")
+
+    def _actor_mean(self, batch: TensorDictBase, rho_mean: bool):
         obs = batch.get((self.spec.group, "observation"))
         with torch.no_grad():
-            predicted = self._competitor.sample(obs, deterministic=False).action
+            predicted = self._competitor.sample(obs, deterministic=rho_mean).action
         return self._actor.sample(obs, predicted, deterministic=True).action
 
     def critic_value(self, batch: TensorDictBase) -> torch.Tensor:
