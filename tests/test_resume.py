@@ -153,6 +153,29 @@ def test_resume_a_finished_run_with_a_larger_budget(uninterrupted, tmp_path):
     assert state["counters"]["frames"] == 800 and state["config"]["train"]["max_frames"] == 800
 
 
+def test_a_run_killed_in_its_test_games_plays_them_again_on_resume(uninterrupted, tmp_path):
+    """Killed after training, while its test games or panel were played (eval/ half
+    written): the resume trains nothing more and writes the test and the panel."""
+    import json
+    import shutil
+
+    run = tmp_path / "in_test"
+    shutil.copytree(uninterrupted, run)
+    shutil.rmtree(run / "eval")
+    before = load_checkpoint(run / "checkpoints" / "final.pt")
+    proc = run_cli(f"resume={run}", "eval.panel=true", "eval.scripted_episodes=2",
+                   f"hydra.run.dir={tmp_path / 'h'}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    after = load_checkpoint(run / "checkpoints" / "final.pt")
+    assert after["counters"] == before["counters"]
+    for g in ("hunters", "evader"):
+        for k, v in before["algorithms"][g].items():
+            assert torch.equal(v, after["algorithms"][g][k]), (g, k)
+    assert json.loads((run / "eval" / "summary.json").read_text())["episodes"] == 4
+    panel = json.loads((run / "eval" / "panel.json").read_text())
+    assert "final" in panel and panel["final"]
+
+
 def test_nan_stops_training_naming_the_loss_group_and_update(tmp_path):
     cfg = compose_cfg(tmp_path, "train.checkpoint_every_batches=2",
                       "train.checkpoint_every_min=null", "train.episodes=1000",
