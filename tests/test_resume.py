@@ -62,15 +62,19 @@ def read_rows(path: Path) -> list[dict]:
         return [{k: v for k, v in r.items() if k not in TIMING} for r in csv.DictReader(f)]
 
 
-def assert_same_run(a: Path, b: Path):
-    sa = load_checkpoint(a / "checkpoints" / "final.pt")
-    sb = load_checkpoint(b / "checkpoints" / "final.pt")
+def assert_same_state(sa: dict, sb: dict):
+    """Two checkpoints' counters and every weight of both groups are equal."""
     assert sa["counters"] == sb["counters"]
     for g in ("hunters", "evader"):
         pa, pb = sa["algorithms"][g], sb["algorithms"][g]
         assert pa.keys() == pb.keys()
         for k in pa:
             assert torch.equal(pa[k], pb[k]), (g, k)
+
+
+def assert_same_run(a: Path, b: Path):
+    assert_same_state(load_checkpoint(a / "checkpoints" / "final.pt"),
+                      load_checkpoint(b / "checkpoints" / "final.pt"))
     assert (a / "metrics" / "episodes.csv").read_text() == \
         (b / "metrics" / "episodes.csv").read_text()
     assert read_rows(a / "metrics" / "train.csv") == read_rows(b / "metrics" / "train.csv")
@@ -166,11 +170,7 @@ def test_a_run_killed_in_its_test_games_plays_them_again_on_resume(uninterrupted
     proc = run_cli(f"resume={run}", "eval.panel=true", "eval.scripted_episodes=2",
                    f"hydra.run.dir={tmp_path / 'h'}")
     assert proc.returncode == 0, proc.stderr[-3000:]
-    after = load_checkpoint(run / "checkpoints" / "final.pt")
-    assert after["counters"] == before["counters"]
-    for g in ("hunters", "evader"):
-        for k, v in before["algorithms"][g].items():
-            assert torch.equal(v, after["algorithms"][g][k]), (g, k)
+    assert_same_state(before, load_checkpoint(run / "checkpoints" / "final.pt"))
     assert json.loads((run / "eval" / "summary.json").read_text())["episodes"] == 4
     panel = json.loads((run / "eval" / "panel.json").read_text())
     assert "final" in panel and panel["final"]
