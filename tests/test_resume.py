@@ -2,7 +2,9 @@
 for bad checkpoints, and training that stops on NaN keeping the last good checkpoint."""
 
 import csv
+import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -147,8 +149,6 @@ def test_resume_refuses_to_change_the_game(uninterrupted, tmp_path):
 
 
 def test_resume_a_finished_run_with_a_larger_budget(uninterrupted, tmp_path):
-    import shutil
-
     run = tmp_path / "more"
     shutil.copytree(uninterrupted, run)
     proc = run_cli(f"resume={run}", "train.max_frames=800", f"hydra.run.dir={tmp_path / 'h'}")
@@ -160,9 +160,6 @@ def test_resume_a_finished_run_with_a_larger_budget(uninterrupted, tmp_path):
 def test_a_run_killed_in_its_test_games_plays_them_again_on_resume(uninterrupted, tmp_path):
     """Killed after training, while its test games or panel were played (eval/ half
     written): the resume trains nothing more and writes the test and the panel."""
-    import json
-    import shutil
-
     run = tmp_path / "in_test"
     shutil.copytree(uninterrupted, run)
     shutil.rmtree(run / "eval")
@@ -266,7 +263,6 @@ def test_resumes_killed_at_random_moments_keep_the_history_and_finish(uninterrup
     the newest checkpoint are those of the run never interrupted, and the last resume ends
     with the same run."""
     import random
-    import shutil
 
     rng = random.Random(15)
     run = tmp_path / "killed"
