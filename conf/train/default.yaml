@@ -25,6 +25,7 @@ freeze: {}                  # per group: stop learning once this share of the bu
 learn_from: {}              # per group: start learning once this share of the budget is used
 jump_start: {}              # per group: {policy, steps, until}: a scripted guide's first steps
 imitate: {}                 # per group: {policy, weight, until}: the actor imitates a scripted guide
+lr_decay: {}                # per group: {start, to}: its learning rates fall from start (a budget share) to to x lr
 curriculum: {}              # per game parameter: {start, until} (docs/training.md#curriculum)
 # the fixed-opponent panel during training (docs/training.md#the-panel)
 panel_every_min: null

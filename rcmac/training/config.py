@@ -108,6 +108,28 @@ class CurriculumConfig:
             raise ValueError(f"until={self.until}: a share of the budget in (0, 1]")
 
 
+@dataclass
+class LrDecayConfig:
+    """A group's learning rates fall over the budget (docs/training.md#lr-decay): every
+    optimiser of the group (actor, critics, competitor model, alpha) keeps its configured
+    rate up to ``start`` (a share of the budget) and then falls linearly to ``to`` times
+    that rate at the end of the budget."""
+
+    start: float = 0.5
+    to: float = 0.1
+
+    def __post_init__(self):
+        if not 0 <= self.start < 1:
+            raise ValueError(f"start={self.start}: a share of the budget in [0, 1)")
+        if not (math.isfinite(self.to) and 0 <= self.to <= 1):
+            raise ValueError(f"to={self.to}: the final share of the learning rate, in [0, 1]")
+
+    def factor(self, used: float) -> float:
+        """The learning rate's multiplier once ``used`` of the budget is spent."""
+        fall = min(1.0, max(0.0, (used - self.start) / (1.0 - self.start)))
+        return 1.0 + (self.to - 1.0) * fall
+
+
 def _from_mapping(cls, value, where: str):
     """A ``cls`` dataclass from a mapping (what ``+train.play.evader={...}`` gives), with
     unknown keys and bad values named after ``where``."""
@@ -131,6 +153,10 @@ def jump_start_config(value, where: str) -> JumpStartConfig:
 
 def imitate_config(value, where: str) -> ImitateConfig:
     return _from_mapping(ImitateConfig, value, where)
+
+
+def lr_decay_config(value, where: str) -> LrDecayConfig:
+    return _from_mapping(LrDecayConfig, value, where)
 
 
 def curriculum_config(value, where: str) -> CurriculumConfig:
@@ -177,6 +203,8 @@ class TrainConfig:
     jump_start: dict[str, Any] = field(default_factory=dict)
     # per group: {policy, weight, until} (ImitateConfig): the actor imitates a scripted guide
     imitate: dict[str, Any] = field(default_factory=dict)
+    # per group: {start, to} (LrDecayConfig): the group's learning rates fall over the budget
+    lr_decay: dict[str, Any] = field(default_factory=dict)
     # per game parameter: {start, until} (CurriculumConfig), e.g.
     # {capture_contact_radius: {start: 5, until: 0.5}}; keys: AUVHuntEnv.STAGE_KEYS
     curriculum: dict[str, Any] = field(default_factory=dict)
@@ -200,6 +228,8 @@ class TrainConfig:
             self.jump_start[g] = jump_start_config(j, f"train.jump_start.{g}")
         for g, i in self.imitate.items():
             self.imitate[g] = imitate_config(i, f"train.imitate.{g}")
+        for g, d in self.lr_decay.items():
+            self.lr_decay[g] = lr_decay_config(d, f"train.lr_decay.{g}")
         from rcmac.envs.auv_hunt import AUVHuntEnv
 
         for k, v in self.curriculum.items():

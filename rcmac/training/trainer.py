@@ -45,6 +45,7 @@ from rcmac.training.config import (
     curriculum_config,
     imitate_config,
     jump_start_config,
+    lr_decay_config,
     play_config,
 )
 from rcmac.training.curriculum import curriculum_stage
@@ -172,6 +173,15 @@ class Trainer:
                     f"the {g} group does not learn ({self.algos[g].name}); imitation trains a "
                     "learner's actor" if g in self.algos else "no such group"))
             members[g] = guide_label(g, members[g], i, self.env)
+        # a group's learning rates fall over the budget (train.lr_decay)
+        self._lr_decay = {g: lr_decay_config(d, f"train.lr_decay.{g}")
+                          for g, d in to_plain(c.train.lr_decay).items()}
+        for g in self._lr_decay:
+            if g not in self.learning or not getattr(self.algos[g], "optimizers", None):
+                raise ValueError(f"train.lr_decay.{g}: " + (
+                    f"the {g} group has no optimiser ({self.algos[g].name}); only a "
+                    "gradient-based learner's rates can fall" if g in self.algos
+                    else "no such group"))
         # a residual learner's replay holds its correction, recovered from the action played
         # and the scripted base's action at the same state, labelled in every game
         self._residual = [g for g, a in self.algos.items()
@@ -570,6 +580,7 @@ class Trainer:
                 self._losses.setdefault(f"{g}/{k}", []).append(torch.as_tensor(v))
         if all(len(self.buffers[g]) >= c.train.warmup_frames for g in self.learning):
             self._schedule_imitation()
+            self._schedule_lr()
             mark = time.perf_counter()
             self._updates(c.train.updates_per_batch)
             self.timings["update_s"] += time.perf_counter() - mark
@@ -602,6 +613,23 @@ class Trainer:
         for g, i in self._imitate.items():
             fall = max(0.0, 1.0 - used / i.until)
             self.algos[g].imitation_weight = i.floor + (i.weight - i.floor) * fall
+
+    def _schedule_lr(self) -> None:
+        """Set each decaying group's learning rates for the budget used (``train.lr_decay``):
+        every parameter group at its configured rate (kept as ``initial_lr``, as torch's
+        schedulers do, so it travels with the optimiser's state) times the decay factor."""
+        used = self.budget_used()
+        for g, d in self._lr_decay.items():
+            factor = d.factor(used)
+            for opt in self.algos[g].optimizers.values():
+                for group in opt.param_groups:
+                    group.setdefault("initial_lr", group["lr"])
+                    group["lr"] = group["initial_lr"] * factor
+
+    def lr_factor(self, group: str) -> float:
+        """The share of its configured learning rate ``group`` learns at now (1 without decay)."""
+        d = self._lr_decay.get(group)
+        return 1.0 if d is None else d.factor(self.budget_used())
 
     def budget_used(self) -> float:
         """The share of the training budget used so far (the largest over the budgets set)."""
@@ -698,6 +726,8 @@ class Trainer:
         row.update({k: torch.stack(list(v)).float().mean().item() for k, v in losses.items()})
         for g in self._imitate:
             row[f"{g}/imitation_weight"] = self.algos[g].imitation_weight
+        for g in self._lr_decay:
+            row[f"{g}/lr_factor"] = self.lr_factor(g)
         if self.opponents is not None:
             row.update(self.opponents.metrics())
         if self._curriculum:
