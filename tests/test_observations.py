@@ -172,3 +172,33 @@ def test_state_relative_holds_each_hunters_view_of_the_evader():
     assert torch.equal(state[base.shape[-1]:].view(nh, per), evader_block)
     # the hunter 2.4 m away: its near-field distance reads 2.4 / 5, not 2.4 / 500
     assert evader_block[3, 7].item() == pytest.approx(math.sqrt(4 + 1 + 1) / 5, abs=1e-5)
+
+
+def test_observe_turn_rate_adds_each_others_last_heading_change():
+    """``game.observe_turn_rate``: after each other agent's velocity, its turn rate
+    ``r / (dpsi_max / dt)``; a hunter then sees the evader turning at full rate as 1, where
+    its velocity alone is the same for a straight and a turning evader."""
+    game = {"observe_velocity": True, "body_frame": True, "near_field_radius": 5.0,
+            "near_field_vector": True}
+    env = AUVHuntEnv("B", num_envs=1, game={**game, "observe_turn_rate": True})
+    plain = AUVHuntEnv("B", num_envs=1, game=game)
+    r_max = math.pi / 6  # dpsi_max / dt
+    hunters = [eta_row(200, 200, 50, psi=0.3, u=1.0), eta_row(220, 260, 60, psi=-1.0, u=2.0),
+               eta_row(300, 230, 70, psi=2.0, u=0.5), eta_row(252, 249, 101, psi=0.0, u=1.5)]
+    for i, r in enumerate((0.5, -1.0, 0.0, 0.25)):
+        hunters[i][6] = r * r_max
+    evader = eta_row(250, 250, 100, psi=1.2, u=2.0)
+    evader[6] = -r_max  # turning right at full rate
+    td, td_plain = start_from(env, hunters, evader), start_from(plain, hunters, evader)
+    per, nh = 12, 4
+    assert env.observation_spec["hunters", "observation"].shape[-1] == 8 + per * nh + 1
+    assert env.observation_spec["evader", "observation"].shape[-1] == 8 + per * nh + 4 + 1
+    obs, base = td["hunters", "observation"][0], td_plain["hunters", "observation"][0]
+    blocks = obs[:, 8:8 + per * nh].reshape(nh, nh, per)  # [hunter, its k-th other, feature]
+    plain_blocks = base[:, 8:8 + 11 * nh].reshape(nh, nh, 11)
+    # the turn rate sits after the 4 bearing-distance and 3 velocity features; the rest as before
+    assert torch.equal(torch.cat((blocks[..., :7], blocks[..., 8:]), -1), plain_blocks)
+    assert blocks[:, -1, 7].tolist() == pytest.approx([-1.0] * nh)  # the evader, for every hunter
+    assert blocks[0, :3, 7].tolist() == pytest.approx([-1.0, 0.0, 0.25])  # hunter 0's mates
+    e = td["evader", "observation"][0, 0, 8:8 + per * nh].reshape(nh, per)
+    assert e[:, 7].tolist() == pytest.approx([0.5, -1.0, 0.0, 0.25])  # the hunters, in order

@@ -18,6 +18,7 @@ game:
   capture_contact_radius: 1.0       # criterion 3, closest approach (m)
   collision_radius: 1.0             # hunter-hunter collision (m)
   observe_velocity: false           # observations also hold the others' relative velocity
+  observe_turn_rate: false          # ... and their turn rates (the last step's heading change)
   near_field_radius: null           # ... and min(d, R) / R to each other agent (m)
   near_field_vector: false          # ... and the vector to it, d_vec / max(d, R)
   body_frame: false                 # bearings and velocities from the agent's own heading

@@ -164,7 +164,7 @@ class AUVHuntEnv(EnvBase):
             w_max=game.w_max, r_max=game.dpsi_max / game.dt, max_steps=game.max_steps,
             observe_velocity=game.observe_velocity, near_field_radius=game.near_field_radius,
             body_frame=game.body_frame, near_field_vector=game.near_field_vector,
-            state_relative=game.state_relative,
+            state_relative=game.state_relative, observe_turn_rate=game.observe_turn_rate,
         )
         self._generator = torch.Generator(device=dev)
         self._generator.seed()

@@ -9,6 +9,9 @@ Layout of one agent's observation (fixed; documented in ``docs/game.md``):
 * with ``observe_velocity``, for every other agent j in the same order, 3 more: its
   velocity relative to i, ``(v_j - v_i) / v_scale`` in world axes (``v_scale`` the fastest
   vehicle's v_max): what leading a moving target needs;
+* with ``observe_turn_rate``, for every other agent j, 1 more: its turn rate
+  ``r_j / (dpsi_max / dt)``, the heading change of its last step: where a turning vehicle
+  will be a step later, which its velocity alone leaves open by the turn it can make;
 * with ``near_field_radius`` R, for every other agent j, 1 more: ``min(d_ij, R) / R``, so
   that distances of a few metres (contact is 1 m) are not lost in ``d / 500 m``;
 * with ``near_field_vector`` as well, 3 more: the vector i -> j as ``d_vec / max(|d|, R)``
@@ -38,10 +41,11 @@ REL_DIM = 4
 
 
 def per_other_dim(observe_velocity: bool = False, near_field: bool = False,
-                  near_field_vector: bool = False) -> int:
-    """Features per other agent: 4, plus 3 with the relative velocity, plus 1 near field,
-    plus 3 with the near-field vector."""
-    return REL_DIM + 3 * bool(observe_velocity) + bool(near_field) + 3 * bool(near_field_vector)
+                  near_field_vector: bool = False, observe_turn_rate: bool = False) -> int:
+    """Features per other agent: 4, plus 3 with the relative velocity, plus 1 with the turn
+    rate, plus 1 near field, plus 3 with the near-field vector."""
+    return (REL_DIM + 3 * bool(observe_velocity) + bool(observe_turn_rate) + bool(near_field)
+            + 3 * bool(near_field_vector))
 
 
 def hunter_obs_dim(n_hunters: int, per_other: int = REL_DIM) -> int:
@@ -86,15 +90,17 @@ class Observer:
         body_frame: bool = False,
         near_field_vector: bool = False,
         state_relative: bool = False,
+        observe_turn_rate: bool = False,
     ):
         self.n_hunters = n_hunters
         self.state_relative = bool(state_relative)
         self.body_frame = bool(body_frame)
         self.near_field_vector = bool(near_field_vector) and near_field_radius is not None
         self.observe_velocity = bool(observe_velocity)
+        self.observe_turn_rate = bool(observe_turn_rate)
         self.near_field_radius = None if near_field_radius is None else float(near_field_radius)
         self.per_other = per_other_dim(self.observe_velocity, self.near_field_radius is not None,
-                                       self.near_field_vector)
+                                       self.near_field_vector, self.observe_turn_rate)
         self.inv_v_scale = 1.0 / float(v_max.max())
         n = n_hunters + 1
         device = v_max.device
@@ -166,6 +172,9 @@ class Observer:
                 vx, vy = self.to_body(dv[0], dv[1], cos_psi.unsqueeze(1), sin_psi.unsqueeze(1))
                 dv = torch.stack((vx, vy, dv[2]))
             extra.append(dv * self.inv_v_scale)
+        if self.observe_turn_rate:  # (a rate about the vertical: the same in every frame)
+            r_other = eta[R].index_select(0, self.others).view(1, n, n - 1, B)
+            extra.append(r_other * self.inv_r)
         if self.near_field_radius is not None:
             dist = torch.linalg.vector_norm(d, dim=0, keepdim=True)
             extra.append(dist.clamp(max=self.near_field_radius) / self.near_field_radius)

@@ -60,6 +60,8 @@ class GameParams:
         capture_contact_radius: criterion 3, closest approach of some hunter < this (m).
         collision_radius: two hunters closer than this (closest approach) collide (m).
         observe_velocity: every agent also sees the others' velocities relative to its own.
+        observe_turn_rate: every agent also sees the others' turn rates (their last step's
+            heading change): where a turning vehicle will be next.
         near_field_radius: every agent also sees ``min(d, R) / R`` to each other (m), or None.
         near_field_vector: with ``near_field_radius`` R, also the vector to each other agent
             as ``d_vec / max(|d|, R)``: metres within R, the direction beyond it.
@@ -95,6 +97,7 @@ class GameParams:
     capture_contact_radius: float = 1.0
     collision_radius: float = 1.0
     observe_velocity: bool = False
+    observe_turn_rate: bool = False
     near_field_radius: float | None = None
     near_field_vector: bool = False
     body_frame: bool = False
