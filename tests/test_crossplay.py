@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import torch
 
 from rcmac.cli import run_training
 from rcmac.evaluation.crossplay import crossplay, main, matrix_game_value
@@ -48,3 +49,17 @@ def test_crossplay_refuses_players_of_different_games(runs, capsys):
     assert main([str(a), "--evaders", str(b), "--games", "2"]) == 2
     assert "observe_velocity" in capsys.readouterr().err
     assert main(["nobody", "--evaders", "straight"]) == 2
+
+
+def test_a_checkpoint_from_before_a_new_game_setting_plays_a_newer_one(runs, tmp_path, capsys):
+    # a setting added since (here observe_turn_rate) is at its default in the older config
+    a, b = runs
+    state = torch.load(a / "checkpoints" / "final.pt", weights_only=False)
+    del state["config"]["env"]["game"]["observe_turn_rate"]
+    older = tmp_path / "older.pt"
+    torch.save(state, older)
+    assert main([str(older), "--evaders", str(a), "--games", "2",
+                 "--out", str(tmp_path / "cp")]) == 0
+    # ... and a real difference is still named, whichever side is older
+    assert main([str(older), "--evaders", str(b), "--games", "2"]) == 2
+    assert "(env.game.observe_velocity)" in capsys.readouterr().err

@@ -5,6 +5,7 @@ other group is untouched, the rate travels with a checkpoint, bad configs are na
 import csv
 
 import pytest
+from omegaconf import OmegaConf
 
 from rcmac.checkpoint import load_resumable
 from rcmac.training.config import LrDecayConfig, TrainConfig
@@ -35,7 +36,9 @@ def test_lr_decay_configs_are_checked(tmp_path):
         TrainConfig(lr_decay={"hunters": {"strat": 0.5}})
     with pytest.raises(ValueError, match="no such group"):
         Trainer(compose_cfg(tmp_path / "a", "+train.lr_decay.prey={to: 0.1}"))
-    with pytest.raises(ValueError, match="has no optimiser"):
+    with pytest.raises(ValueError, match="start=None: must be a number"):
+        TrainConfig(lr_decay={"hunters": {"start": None}})
+    with pytest.raises(ValueError, match="does not learn"):
         Trainer(compose_cfg(tmp_path / "b", "agent@algo.evader=scripted",
                             "algo.evader.policy=straight", "+train.lr_decay.evader={to: 0.1}",
                             drop=("algo.evader.num_cells",)))
@@ -58,7 +61,8 @@ def test_every_optimiser_of_the_group_falls_and_the_other_group_keeps_its_rate(t
         seen.append(rates(hunters))
         assert set(rates(evader).values()) == {0.001}
     for r, want in zip(seen, (1e-3, 1e-3, 5.5e-4, 1e-4), strict=True):
-        assert len(r) >= 2 and r == pytest.approx(dict.fromkeys(r, want)), r  # every network
+        assert r == pytest.approx(dict.fromkeys(r, want)), r  # every network
+        assert {"actor", "qvalue"} <= set(r) and (algo == "maddpg" or "alpha" in r), set(r)
     assert trainer.lr_factor("hunters") == pytest.approx(0.1) and trainer.lr_factor("evader") == 1
 
 
@@ -76,8 +80,8 @@ def test_a_run_ends_at_the_final_rate_logs_it_and_a_resume_keeps_the_configured_
     factors = [float(r["hunters/lr_factor"]) for r in rows]
     assert factors[0] == 1.0 and factors[-1] == pytest.approx(0.1)
     assert all(a >= b for a, b in zip(factors, factors[1:], strict=False))
-    # resumed with a longer budget: the rate is recomputed from the configured one, not
-    # from the decayed rate the checkpoint's optimiser holds
+    # resumed with a longer budget: the schedule stretches to it, and the rate is computed
+    # from the configured one, not from the decayed rate the checkpoint's optimiser holds
     state = load_resumable(tmp_path)
     longer = compose_cfg(tmp_path, "train.episodes=100000", "train.max_frames=2048",
                          "algo.hunters.lr=0.001", DECAY, drop=("train.episodes",))
@@ -85,4 +89,17 @@ def test_a_run_ends_at_the_final_rate_logs_it_and_a_resume_keeps_the_configured_
     resumed = Trainer(longer, resume=state)
     resumed._schedule_lr()
     again = list(rates(resumed.algos["hunters"]).values())
-    assert again == pytest.approx([1e-3] * len(again))
+    assert again == pytest.approx([1e-3] * len(again))  # half of the new budget: factor 1
+
+
+def test_a_run_saved_before_lr_decay_existed_resumes_without_decay(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.episodes=100000", "train.max_frames=512",
+                      drop=("train.episodes",))
+    Trainer(cfg).train()
+    state = load_resumable(tmp_path)
+    del state["config"]["train"]["lr_decay"]
+    older = OmegaConf.create(state["config"])
+    resumed = Trainer(older, resume=state)
+    assert resumed._lr_decay == {} and resumed.lr_factor("hunters") == 1.0

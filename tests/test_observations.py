@@ -202,3 +202,9 @@ def test_observe_turn_rate_adds_each_others_last_heading_change():
     assert blocks[0, :3, 7].tolist() == pytest.approx([-1.0, 0.0, 0.25])  # hunter 0's mates
     e = td["evader", "observation"][0, 0, 8:8 + per * nh].reshape(nh, per)
     assert e[:, 7].tolist() == pytest.approx([0.5, -1.0, 0.0, 0.25])  # the hunters, in order
+    # the critics' state_relative block carries the same 12 features of the evader
+    rel_env = AUVHuntEnv("B", num_envs=1, game={**game, "observe_turn_rate": True,
+                                                "state_relative": True})
+    state = start_from(rel_env, hunters, evader)["state"][0]
+    assert state.shape[-1] == rel_env.observation_spec["state"].shape[-1] == 8 * 5 + 1 + per * nh
+    assert torch.equal(state[8 * 5 + 1:].view(nh, per), blocks[:, -1])

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -30,6 +31,7 @@ from rcmac.algorithms.base import GroupSpec
 from rcmac.checkpoint import CheckpointError, load_checkpoint
 from rcmac.envs.config import make_env, to_plain
 from rcmac.envs.groups import EVADER, HUNTERS
+from rcmac.envs.params import GameParams, RewardParams
 from rcmac.evaluation.evaluate import play_test_episodes
 from rcmac.evaluation.metrics import wilson_interval
 from rcmac.policies import (
@@ -67,7 +69,10 @@ class Source:
         if self.scripted:
             return None
         cfg = self.state["config"]
-        return {"env": {k: cfg["env"][k] for k in ("game", "reward")},
+        # a setting added after the checkpoint was written is at its default there
+        defaults = {"game": dataclasses.asdict(GameParams()),
+                    "reward": dataclasses.asdict(RewardParams())}
+        return {"env": {k: {**defaults[k], **cfg["env"][k]} for k in ("game", "reward")},
                 "scenario": cfg["scenario"]["name"]}
 
     def policy(self, env):
@@ -81,6 +86,11 @@ class Source:
         return algo.policy
 
 
+def _setting(value):
+    """A config value as compared across checkpoints (a tuple default equals its list)."""
+    return list(value) if isinstance(value, tuple) else value
+
+
 def _check_same_game(sources: Sequence[Source]) -> dict:
     games = [(s, s.game()) for s in sources if not s.scripted]
     if not games:
@@ -88,10 +98,11 @@ def _check_same_game(sources: Sequence[Source]) -> dict:
                          "from it)")
     ref_src, ref = games[0]
     for s, g in games[1:]:
-        if g != ref:
-            diff = [k for k in ("scenario",) if g[k] != ref[k]] + [
-                f"env.{a}.{b}" for a in ("game", "reward") for b in ref["env"][a]
-                if g["env"][a].get(b) != ref["env"][a][b]]
+        diff = [k for k in ("scenario",) if g[k] != ref[k]] + [
+            f"env.{a}.{b}" for a in ("game", "reward")
+            for b in sorted(set(ref["env"][a]) | set(g["env"][a]))
+            if _setting(g["env"][a].get(b)) != _setting(ref["env"][a].get(b))]
+        if diff:
             raise ValueError(f"{s.spec} and {ref_src.spec} were trained on different games "
                              f"({', '.join(diff)}): their policies cannot meet")
     return {**ref, "config": ref_src.state["config"]}

@@ -119,6 +119,10 @@ class LrDecayConfig:
     to: float = 0.1
 
     def __post_init__(self):
+        for name in ("start", "to"):
+            if isinstance(getattr(self, name), bool) or not isinstance(getattr(self, name),
+                                                                        (int, float)):
+                raise ValueError(f"{name}={getattr(self, name)!r}: must be a number")
         if not 0 <= self.start < 1:
             raise ValueError(f"start={self.start}: a share of the budget in [0, 1)")
         if not (math.isfinite(self.to) and 0 <= self.to <= 1):

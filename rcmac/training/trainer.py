@@ -174,14 +174,18 @@ class Trainer:
                     "learner's actor" if g in self.algos else "no such group"))
             members[g] = guide_label(g, members[g], i, self.env)
         # a group's learning rates fall over the budget (train.lr_decay)
+        # (a run saved before the option existed has no such key: no decay)
         self._lr_decay = {g: lr_decay_config(d, f"train.lr_decay.{g}")
-                          for g, d in to_plain(c.train.lr_decay).items()}
+                          for g, d in to_plain(c.train.get("lr_decay") or {}).items()}
         for g in self._lr_decay:
-            if g not in self.learning or not getattr(self.algos[g], "optimizers", None):
-                raise ValueError(f"train.lr_decay.{g}: " + (
-                    f"the {g} group has no optimiser ({self.algos[g].name}); only a "
-                    "gradient-based learner's rates can fall" if g in self.algos
-                    else "no such group"))
+            problem = ("no such group" if g not in self.algos else
+                       f"the {g} group does not learn ({self.algos[g].name}, scripted or "
+                       "frozen)" if g not in self.learning else
+                       f"the {g} group has no optimiser ({self.algos[g].name})"
+                       if not getattr(self.algos[g], "optimizers", None) else None)
+            if problem:
+                raise ValueError(f"train.lr_decay.{g}: {problem}; only a learning group's "
+                                 "rates can fall")
         # a residual learner's replay holds its correction, recovered from the action played
         # and the scripted base's action at the same state, labelled in every game
         self._residual = [g for g, a in self.algos.items()
