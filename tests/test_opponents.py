@@ -384,3 +384,23 @@ def test_the_documented_prioritize_commands_compose(tmp_path):
     cfg = compose_cfg(tmp_path, "+train.play.evader={current: 0.5, scripted: {potential: 0.25, "
                       "evasive: 0.25}, prioritize: 1}")
     assert TrainConfig(play=dict(cfg.train.play)).play["evader"].prioritize == 1.0
+
+
+def test_the_panel_every_n_batches_comes_at_the_same_frames_whatever_the_load(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.episodes=100000", "train.max_frames=2048",
+                      "train.panel_every_min=null", "train.panel_every_batches=3",
+                      "train.panel_episodes=2", "train.panel_jitters=[0.0]",
+                      drop=("train.episodes",))
+    trainer = Trainer(cfg)
+    trainer.train()
+    per_batch = trainer.cfg.env.num_envs * trainer.cfg.train.steps_per_batch
+    rows = [json.loads(line) for line in
+            (tmp_path / "metrics" / "panel.jsonl").read_text().splitlines()]
+    batches = trainer.counters["batches"]
+    assert len(rows) >= batches // 3 and batches >= 6
+    assert [r["frames"] for r in rows[:batches // 3]] == [
+        3 * per_batch * (k + 1) for k in range(batches // 3)]
+    with pytest.raises(ValueError, match="panel_every_batches=0"):
+        TrainConfig(panel_every_batches=0)

@@ -29,5 +29,6 @@ lr_decay: {}                # per group: {start, to}: its learning rates fall fr
 curriculum: {}              # per game parameter: {start, until} (docs/training.md#curriculum)
 # the fixed-opponent panel during training (docs/training.md#the-panel)
 panel_every_min: null
+panel_every_batches: null   # ... or every this many collected batches (the same frames apart under any load)
 panel_episodes: 50          # games per scripted opponent and start
 panel_jitters: [0.0, 10.0]

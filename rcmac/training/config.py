@@ -214,6 +214,7 @@ class TrainConfig:
     curriculum: dict[str, Any] = field(default_factory=dict)
     # --- fixed-opponent panel during training (metrics/panel.csv, checkpoints/best.pt)
     panel_every_min: float | None = None
+    panel_every_batches: int | None = None  # ... or every this many collected batches
     panel_episodes: int = 50  # games per scripted opponent and start
     panel_jitters: list[float] = field(default_factory=lambda: [0.0, 10.0])
 
@@ -256,7 +257,7 @@ class TrainConfig:
         if self.pool_size < 1 or self.panel_episodes < 1:
             raise ValueError("train.pool_size and train.panel_episodes must be >= 1")
         for name in ("max_frames", "checkpoint_every_batches", "num_threads",
-                     "snapshot_every_batches"):
+                     "snapshot_every_batches", "panel_every_batches"):
             v = getattr(self, name)
             if v is not None and v < 1:
                 raise ValueError(f"train.{name}={v}: must be >= 1, or null")

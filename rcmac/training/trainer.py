@@ -481,6 +481,8 @@ class Trainer:
         self._collector = collector = self._make_collector()
         start = time.perf_counter() - self.elapsed
         last_ckpt = last_snapshot = last_panel = time.perf_counter()
+        # (a run saved before the frame-based panel interval has no such key)
+        panel_every_b = t.get("panel_every_batches")
         stop: list[int] = []
         handlers = _catch_signals(stop)
         try:
@@ -502,7 +504,8 @@ class Trainer:
                             (t.snapshot_every_min and now - last_snapshot >= 60 * t.snapshot_every_min)):
                         self.snapshot()
                         last_snapshot = now
-                    if t.panel_every_min and now - last_panel >= 60 * t.panel_every_min:
+                    if ((panel_every_b and self.counters["batches"] % panel_every_b == 0) or
+                            (t.panel_every_min and now - last_panel >= 60 * t.panel_every_min)):
                         self.panel()
                         last_panel = time.perf_counter()
                     every_b, every_min = t.checkpoint_every_batches, t.checkpoint_every_min
