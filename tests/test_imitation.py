@@ -118,3 +118,38 @@ def test_rcmac_imitation_at_rho_draws_pulls_the_actor_where_it_acts_in_training(
     hunters.imitation_terms(batch)["loss_imitation"].backward()
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in hunters._actor.parameters())
     assert all(p.grad is None for p in hunters._competitor.parameters())
+
+
+def test_rcmac_imitation_of_its_samples_also_narrows_the_actor(tmp_path):
+    # imitate_at=sample: the pulled action is the actor's own draw (at a draw of rho), so the
+    # pull's gradient reaches the actor's spread (log_std); at its mean action it does not
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.episodes=100000", "train.max_frames=256",
+                      "train.batch_size=64", "agent@algo.hunters=rcmac",
+                      "algo.hunters.imitate_at=sample", "agent@algo.evader=scripted",
+                      "algo.evader.policy=straight",
+                      "+train.imitate.hunters={policy:intercept,weight:10,until:0.8}",
+                      drop=("algo.evader.num_cells", "train.episodes"))
+    trainer = Trainer(cfg)
+    trainer.train()
+    hunters = trainer.algos["hunters"]
+    batch = trainer.buffers["hunters"].sample()
+    # two pulls at the same batch differ: each is a fresh draw of the actor
+    assert not torch.allclose(hunters.imitation_action(batch), hunters.imitation_action(batch))
+    hunters.imitation_weight = 1.0
+
+    def spread_grad(at: str) -> float:
+        hunters.cfg.imitate_at = at
+        seen = []  # the actor's (loc, log_std) of the pull's forward pass
+        hook = hunters._actor.register_forward_hook(lambda m, i, out: seen.append(out))
+        try:
+            loss = hunters.imitation_terms(batch)["loss_imitation"]
+        finally:
+            hook.remove()
+        (g,) = torch.autograd.grad(loss, seen[-1][1], allow_unused=True)
+        return 0.0 if g is None else float(g.abs().sum())
+
+    assert spread_grad("sample") > 0
+    assert spread_grad("rho_draw") == 0.0
+    assert spread_grad("rho_mean") == 0.0

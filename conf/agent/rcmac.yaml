@@ -20,7 +20,7 @@ prior_weight_decay: 1.0e-4
 target_other_action: rho  # a'_-i in the critic target: rho (eq. 12) | buffer (the actual, as MASAC)
 actor_other_action: rho   # where J_pi (eq. 15) scores the actor: rho's draw it acts on | buffer (the others' actual a_-i)
 actor_conditioned: true  # false: zeros in place of rho's draw at the actor's input (an ablation)
-imitate_at: rho_mean     # train.imitate pulls the actor conditioned on rho's mean | rho_draw (a fresh draw, as in training games)
+imitate_at: rho_mean     # train.imitate pulls the actor conditioned on rho's mean | rho_draw (a fresh draw, as in training games) | sample (the actor's own draw at a draw of rho)
 reward_scale: 1.0       # the critics regress on reward * reward_scale (docs/training.md#reward-scale)
 n_step: 1               # n-step returns: sum n rewards, bootstrap gamma^n ahead (docs/training.md#n-step)
 residual: null          # a scripted player of the group to correct: play clip(its action + residual_scale * the actor's) (docs/training.md#residual)

@@ -36,7 +36,7 @@ from rcmac.objectives.rcmac import (
     TARGET_OTHER_ACTIONS,
 )
 
-IMITATE_AT = ("rho_mean", "rho_draw")
+IMITATE_AT = ("rho_mean", "rho_draw", "sample")
 
 
 @dataclass
@@ -58,9 +58,10 @@ class RCMACConfig(SoftLearnerConfig):
     actor_other_action: str = "rho"
     # false: the actor gets zeros in place of rho's draw (an ablation of the conditioning)
     actor_conditioned: bool = True
-    # where train.imitate scores the actor's mean action: conditioned on rho's mean (as it
-    # acts in a test) or on a fresh draw of rho (as it acts in training games;
-    # docs/training.md#imitation)
+    # what train.imitate scores: the actor's mean action conditioned on rho's mean (as it
+    # acts in a test, rho_mean) or on a fresh draw of rho (rho_draw), or the actor's own
+    # reparameterised draw at a fresh draw of rho (sample: the action it plays in training
+    # games, so the pull also shrinks the actor's spread; docs/training.md#imitation)
     imitate_at: str = "rho_mean"
 
     def __post_init__(self):
@@ -138,19 +139,23 @@ class RCMAC(Algorithm):
     def deterministic_action(self, batch: TensorDictBase):
         """``tanh(loc_pi(o_i, â_-i))`` with ``â_-i = tanh(loc_rho(o_i))`` (as it acts in a test),
         rho's draw detached: the imitation term trains the actor only."""
-        return self._actor_mean(batch, rho_mean=True)
+        return self._actor_action(batch, rho_mean=True)
 
     def imitation_action(self, batch: TensorDictBase):
-        """The action ``train.imitate`` pulls: :meth:`deterministic_action`, or with
+        """The action ``train.imitate`` pulls: :meth:`deterministic_action`; with
         ``imitate_at=rho_draw`` the actor's mean at a fresh draw ``â_-i`` of rho (detached),
-        the input the actor acts on in training games."""
-        return self._actor_mean(batch, rho_mean=self.cfg.imitate_at == "rho_mean")
+        the input the actor acts on in training games; with ``imitate_at=sample`` the actor's
+        reparameterised draw at such a draw of rho, the action it plays in training games:
+        the expected squared distance of a draw to the label is the mean's plus the draw's
+        variance, so the pull also narrows the actor where the guide is followed."""
+        at = self.cfg.imitate_at
+        return self._actor_action(batch, rho_mean=at == "rho_mean", sampled=at == "sample")
 
-    def _actor_mean(self, batch: TensorDictBase, rho_mean: bool):
+    def _actor_action(self, batch: TensorDictBase, rho_mean: bool, sampled: bool = False):
         obs = batch.get((self.spec.group, "observation"))
         with torch.no_grad():
             predicted = self._competitor.sample(obs, deterministic=rho_mean).action
-        return self._actor.sample(obs, predicted, deterministic=True).action
+        return self._actor.sample(obs, predicted, deterministic=not sampled).action
 
     def critic_value(self, batch: TensorDictBase) -> torch.Tensor:
         """``min_k Q_k(s, a_i, a_-i)`` of the twin critics at the played ``a_-i``."""
