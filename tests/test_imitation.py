@@ -91,24 +91,29 @@ def test_imitation_weight_falls_to_its_floor_and_stays(tmp_path):
     assert seen == pytest.approx([10.0, 6.0, 2.0, 2.0, 2.0])
 
 
-def test_rcmac_imitation_at_rho_draws_pulls_the_actor_where_it_acts_in_training(tmp_path):
-    # imitate_at=rho_draw: the pulled action is the actor's mean at a fresh draw of rho, not
-    # at rho's mean (the test-time action), and the gradient reaches the actor only
-    from rcmac.algorithms.rcmac import RCMACConfig
+def _rcmac_hunters_imitating(tmp_path, imitate_at: str):
+    """RCMAC hunters trained a little with the intercept as guide, and a minibatch."""
     from rcmac.training.trainer import Trainer
 
-    with pytest.raises(ValueError, match="imitate_at"):
-        RCMACConfig(imitate_at="rho")
     cfg = compose_cfg(tmp_path, "train.episodes=100000", "train.max_frames=256",
                       "train.batch_size=64", "agent@algo.hunters=rcmac",
-                      "algo.hunters.imitate_at=rho_draw", "agent@algo.evader=scripted",
+                      f"algo.hunters.imitate_at={imitate_at}", "agent@algo.evader=scripted",
                       "algo.evader.policy=straight",
                       "+train.imitate.hunters={policy:intercept,weight:10,until:0.8}",
                       drop=("algo.evader.num_cells", "train.episodes"))
     trainer = Trainer(cfg)
     trainer.train()
-    hunters = trainer.algos["hunters"]
-    batch = trainer.buffers["hunters"].sample()
+    return trainer.algos["hunters"], trainer.buffers["hunters"].sample()
+
+
+def test_rcmac_imitation_at_rho_draws_pulls_the_actor_where_it_acts_in_training(tmp_path):
+    # imitate_at=rho_draw: the pulled action is the actor's mean at a fresh draw of rho, not
+    # at rho's mean (the test-time action), and the gradient reaches the actor only
+    from rcmac.algorithms.rcmac import RCMACConfig
+
+    with pytest.raises(ValueError, match="imitate_at"):
+        RCMACConfig(imitate_at="rho")
+    hunters, batch = _rcmac_hunters_imitating(tmp_path, "rho_draw")
     torch.manual_seed(0)
     drawn = hunters.imitation_action(batch)
     assert not torch.allclose(drawn, hunters.deterministic_action(batch).detach())
@@ -123,18 +128,7 @@ def test_rcmac_imitation_at_rho_draws_pulls_the_actor_where_it_acts_in_training(
 def test_rcmac_imitation_of_its_samples_also_narrows_the_actor(tmp_path):
     # imitate_at=sample: the pulled action is the actor's own draw (at a draw of rho), so the
     # pull's gradient reaches the actor's spread (log_std); at its mean action it does not
-    from rcmac.training.trainer import Trainer
-
-    cfg = compose_cfg(tmp_path, "train.episodes=100000", "train.max_frames=256",
-                      "train.batch_size=64", "agent@algo.hunters=rcmac",
-                      "algo.hunters.imitate_at=sample", "agent@algo.evader=scripted",
-                      "algo.evader.policy=straight",
-                      "+train.imitate.hunters={policy:intercept,weight:10,until:0.8}",
-                      drop=("algo.evader.num_cells", "train.episodes"))
-    trainer = Trainer(cfg)
-    trainer.train()
-    hunters = trainer.algos["hunters"]
-    batch = trainer.buffers["hunters"].sample()
+    hunters, batch = _rcmac_hunters_imitating(tmp_path, "sample")
     # two pulls at the same batch differ: each is a fresh draw of the actor
     assert not torch.allclose(hunters.imitation_action(batch), hunters.imitation_action(batch))
     hunters.imitation_weight = 1.0
