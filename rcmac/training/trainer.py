@@ -498,19 +498,15 @@ class Trainer:
                         self._finish_log(bar)
                     if self._done() and not stop:  # (a signal in the last batch: stop)
                         break
-                    now = time.perf_counter()
-                    if ((t.snapshot_every_batches and
-                         self.counters["batches"] % t.snapshot_every_batches == 0) or
-                            (t.snapshot_every_min and now - last_snapshot >= 60 * t.snapshot_every_min)):
+                    now, n = time.perf_counter(), self.counters["batches"]
+                    if _due(n, t.snapshot_every_batches, t.snapshot_every_min, now - last_snapshot):
                         self.snapshot()
                         last_snapshot = now
-                    if ((panel_every_b and self.counters["batches"] % panel_every_b == 0) or
-                            (t.panel_every_min and now - last_panel >= 60 * t.panel_every_min)):
+                    if _due(n, panel_every_b, t.panel_every_min, now - last_panel):
                         self.panel()
                         last_panel = time.perf_counter()
-                    every_b, every_min = t.checkpoint_every_batches, t.checkpoint_every_min
-                    if (stop or (every_b and self.counters["batches"] % every_b == 0) or
-                            (every_min and time.perf_counter() - last_ckpt >= 60 * every_min)):
+                    if stop or _due(n, t.checkpoint_every_batches, t.checkpoint_every_min,
+                                    time.perf_counter() - last_ckpt):
                         self._interval_checkpoint()
                         last_ckpt = time.perf_counter()
                     if stop:  # SIGTERM / SIGINT: checkpointed at the batch boundary; stop
@@ -755,6 +751,14 @@ def _collector_position(collector) -> TensorDictBase | None:
 
 def _set_collector_position(collector, carrier: TensorDictBase) -> None:
     collector._carrier = carrier.to(collector._carrier.device)
+
+
+def _due(batches: int, every_batches: int | None, every_min: float | None,
+         since_s: float) -> bool:
+    """Whether an interval action is due: every ``every_batches`` collected batches, or
+    ``every_min`` minutes after the last time (``since_s`` seconds ago); null is never."""
+    return bool((every_batches and batches % every_batches == 0) or
+                (every_min and since_s >= 60 * every_min))
 
 
 def _catch_signals(stop: list[int]) -> dict:
