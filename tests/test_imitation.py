@@ -91,12 +91,13 @@ def test_imitation_weight_falls_to_its_floor_and_stays(tmp_path):
     assert seen == pytest.approx([10.0, 6.0, 2.0, 2.0, 2.0])
 
 
-def _rcmac_hunters_imitating(tmp_path, imitate_at: str):
-    """RCMAC hunters trained a little with the intercept as guide, and a minibatch."""
+def _hunters_imitating(tmp_path, imitate_at: str, algo: str = "rcmac"):
+    """Hunters (RCMAC or MASAC) trained a little with the intercept as guide, and a
+    minibatch."""
     from rcmac.training.trainer import Trainer
 
     cfg = compose_cfg(tmp_path, "train.episodes=100000", "train.max_frames=256",
-                      "train.batch_size=64", "agent@algo.hunters=rcmac",
+                      "train.batch_size=64", f"agent@algo.hunters={algo}",
                       f"algo.hunters.imitate_at={imitate_at}", "agent@algo.evader=scripted",
                       "algo.evader.policy=straight",
                       "+train.imitate.hunters={policy:intercept,weight:10,until:0.8}",
@@ -113,7 +114,7 @@ def test_rcmac_imitation_at_rho_draws_pulls_the_actor_where_it_acts_in_training(
 
     with pytest.raises(ValueError, match="imitate_at"):
         RCMACConfig(imitate_at="rho")
-    hunters, batch = _rcmac_hunters_imitating(tmp_path, "rho_draw")
+    hunters, batch = _hunters_imitating(tmp_path, "rho_draw")
     torch.manual_seed(0)
     drawn = hunters.imitation_action(batch)
     assert not torch.allclose(drawn, hunters.deterministic_action(batch).detach())
@@ -128,7 +129,7 @@ def test_rcmac_imitation_at_rho_draws_pulls_the_actor_where_it_acts_in_training(
 def test_rcmac_imitation_of_its_samples_also_narrows_the_actor(tmp_path):
     # imitate_at=sample: the pulled action is the actor's own draw (at a draw of rho), so the
     # pull's gradient reaches the actor's spread (log_std); at its mean action it does not
-    hunters, batch = _rcmac_hunters_imitating(tmp_path, "sample")
+    hunters, batch = _hunters_imitating(tmp_path, "sample")
     # two pulls at the same batch differ: each is a fresh draw of the actor
     assert not torch.allclose(hunters.imitation_action(batch), hunters.imitation_action(batch))
     hunters.imitation_weight = 1.0
@@ -147,3 +148,32 @@ def test_rcmac_imitation_of_its_samples_also_narrows_the_actor(tmp_path):
     assert spread_grad("sample") > 0
     assert spread_grad("rho_draw") == 0.0
     assert spread_grad("rho_mean") == 0.0
+
+
+def test_masac_imitation_of_its_samples_also_narrows_the_actor(tmp_path):
+    # MASAC's imitate_at=sample: the pull scores the actor's own reparameterised draw, so its
+    # gradient reaches the actor's spread (scale); at the mean action (the default) it does not
+    from rcmac.algorithms.masac import MASACConfig
+
+    with pytest.raises(ValueError, match="imitate_at='rho_draw': one of mean, sample"):
+        MASACConfig(imitate_at="rho_draw")
+    hunters, batch = _hunters_imitating(tmp_path, "sample", algo="masac")
+    assert not torch.allclose(hunters.imitation_action(batch), hunters.imitation_action(batch))
+    hunters.imitation_weight = 1.0
+
+    def spread_grad(at: str) -> float:
+        hunters.cfg.imitate_at = at
+        seen = []  # the actor's (loc, scale) of the pull's forward pass
+        hook = hunters._actor_net.register_forward_hook(lambda m, i, out: seen.append(out))
+        try:
+            loss = hunters.imitation_terms(batch)["loss_imitation"]
+        finally:
+            hook.remove()
+        (g,) = torch.autograd.grad(loss, seen[-1][1], allow_unused=True)
+        return 0.0 if g is None else float(g.abs().sum())
+
+    assert spread_grad("sample") > 0
+    assert spread_grad("mean") == 0.0
+    hunters.cfg.imitate_at = "mean"
+    torch.testing.assert_close(hunters.imitation_action(batch),
+                               hunters.deterministic_action(batch))

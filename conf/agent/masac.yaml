@@ -17,4 +17,5 @@ reward_scale: 1.0       # the critics regress on reward * reward_scale (docs/tra
 n_step: 1               # n-step returns: sum n rewards, bootstrap gamma^n ahead (docs/training.md#n-step)
 residual: null          # a scripted player of the group to correct: play clip(its action + residual_scale * the actor's) (docs/training.md#residual)
 residual_scale: 0.5      # or one per action component [du, dw, dpsi], 0: keep the scripted action
+imitate_at: mean         # train.imitate pulls the actor's mean action | sample (its own draw, as in training games)
 frozen: false

@@ -30,12 +30,25 @@ from rcmac.algorithms.updates import FusedSoftUpdate
 from rcmac.modules.baselines import GaussianActor
 
 
+#: what ``train.imitate`` pulls towards the guide's label (``algo.<group>.imitate_at``)
+IMITATE_AT = ("mean", "sample")
+
+
 @dataclass
 class MASACConfig(SoftLearnerConfig):
     """MASAC for one group: SAC with centralised twin critics (RCMAC without rho and P)."""
 
     name: str = "masac"
     loss_function: str = "smooth_l1"  # torchrl SACLoss's default
+    # what train.imitate scores: the actor's mean action (as it acts in a test, mean) or its
+    # own reparameterised draw (sample: the action it plays in training games, so the pull
+    # also shrinks the actor's spread; docs/training.md#imitation)
+    imitate_at: str = "mean"
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.imitate_at not in IMITATE_AT:
+            raise ValueError(f"imitate_at={self.imitate_at!r}: one of {', '.join(IMITATE_AT)}")
 
 
 @register_algorithm
@@ -88,6 +101,16 @@ class MASAC(Algorithm):
     def deterministic_action(self, batch: TensorDictBase) -> torch.Tensor:
         loc, _ = self._actor_net(batch.get((self.spec.group, "observation")))
         return torch.tanh(loc)
+
+    def imitation_action(self, batch: TensorDictBase) -> torch.Tensor:
+        """The action ``train.imitate`` pulls: :meth:`deterministic_action`; with
+        ``imitate_at=sample`` the actor's reparameterised draw ``tanh(loc + scale * eps)``,
+        whose expected squared distance to the label is the mean's plus the draw's variance,
+        so the pull also narrows the actor where the guide is followed."""
+        if self.cfg.imitate_at == "mean":
+            return self.deterministic_action(batch)
+        loc, scale = self._actor_net(batch.get((self.spec.group, "observation")))
+        return torch.tanh(loc + scale * torch.randn_like(loc))
 
     def critic_value(self, batch: TensorDictBase) -> torch.Tensor:
         """``min_k Q_k(s, a_i, a_-i)`` of the twin critics (SACLoss's vmapped pair)."""
