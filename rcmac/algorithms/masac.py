@@ -29,7 +29,6 @@ from rcmac.algorithms.registry import register_algorithm
 from rcmac.algorithms.updates import FusedSoftUpdate
 from rcmac.modules.baselines import GaussianActor
 
-
 #: what ``train.imitate`` pulls towards the guide's label (``algo.<group>.imitate_at``)
 IMITATE_AT = ("mean", "sample")
 
