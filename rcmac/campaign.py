@@ -112,7 +112,8 @@ def load_campaign(path: str | Path, out: str | Path | None = None) -> Campaign:
     The file's keys: ``name``; ``out`` (default ``results/<name>``); ``jobs``; ``presets``
     and ``overrides`` for every run; ``algorithms`` (name -> ``overrides``, optional
     ``scenarios`` it is limited to); ``scenarios`` (name -> ``seeds``, ``presets``,
-    ``overrides``); ``tournament`` (``games``, ``start_jitter``).
+    ``overrides``, and ``algorithms``: name -> overrides of that algorithm in that scenario
+    alone, last on its command line); ``tournament`` (``games``, ``start_jitter``).
     """
     path = Path(path)
     if not path.exists() and path.suffix == "" and len(path.parts) == 1:
@@ -144,9 +145,14 @@ def load_campaign(path: str | Path, out: str | Path | None = None) -> Campaign:
     for scen, s in scenarios.items():
         s = s or {}
         where = f"{path}: scenarios.{scen}"
-        if set(s) - {"seeds", "presets", "overrides"}:
-            raise CampaignError(f"{where}: unknown key(s) "
-                                f"{', '.join(sorted(set(s) - {'seeds', 'presets', 'overrides'}))}")
+        scen_keys = {"seeds", "presets", "overrides", "algorithms"}
+        if set(s) - scen_keys:
+            raise CampaignError(f"{where}: unknown key(s) {', '.join(sorted(set(s) - scen_keys))}")
+        per_algo = s.get("algorithms") or {}
+        if not isinstance(per_algo, dict) or set(per_algo) - set(algorithms):
+            raise CampaignError(f"{where}.algorithms: a mapping from the campaign's algorithms "
+                                f"({', '.join(algorithms)}) to their overrides in this scenario, "
+                                f"got {per_algo!r}")
         seeds = s.get("seeds")
         if not isinstance(seeds, list) or not seeds or not all(
                 isinstance(k, int) and not isinstance(k, bool) for k in seeds):
@@ -168,6 +174,7 @@ def load_campaign(path: str | Path, out: str | Path | None = None) -> Campaign:
                 over.append(f"+preset=[{','.join(scen_presets)}]")
             over += common + scen_over + _as_list(a.get("overrides"),
                                                   f"{path}: algorithms.{algo}.overrides")
+            over += _as_list(per_algo.get(algo), f"{where}.algorithms.{algo}")
             for o in over:
                 if _key(o) in ("seed", "run_dir", "resume", "hydra.run.dir"):
                     raise CampaignError(f"{path}: {o!r}: the campaign sets {_key(o)} itself")

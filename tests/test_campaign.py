@@ -85,6 +85,10 @@ def test_every_cell_of_the_comparison_composes_into_a_valid_config():
     ({"overrides": ["seed=3"]}, "the campaign sets seed itself"),
     ({"jobs": 0}, "jobs=0"),
     ({"algorithm": {}}, "unknown key(s) algorithm"),
+    ({"scenarios": {"a": {"seeds": [0], "algorithms": {"ppo": ["x=1"]}}}},
+     "scenarios.a.algorithms: a mapping from the campaign's algorithms (masac, rcmac)"),
+    ({"scenarios": {"a": {"seeds": [0], "algorithms": {"rcmac": "x=1"}}}},
+     "scenarios.a.algorithms.rcmac: a list of strings"),
 ])
 def test_a_bad_campaign_file_is_refused_by_name(tmp_path, change, message):
     spec = yaml.safe_load(write_spec(tmp_path / "c.yaml", 100).read_text())
@@ -92,6 +96,18 @@ def test_a_bad_campaign_file_is_refused_by_name(tmp_path, change, message):
     (tmp_path / "c.yaml").write_text(yaml.safe_dump(spec))
     with pytest.raises(CampaignError, match=message.replace("(", r"\(").replace(")", r"\)")):
         load_campaign(tmp_path / "c.yaml")
+
+
+def test_a_scenario_can_give_one_algorithm_overrides_of_its_own(tmp_path):
+    # a lever one algorithm has in one scenario alone: last on that cell's command line
+    spec = yaml.safe_load(write_spec(tmp_path / "c.yaml", 100).read_text())
+    spec["scenarios"]["b"] = {"seeds": [0], "overrides": ["scenario=b"],
+                              "algorithms": {"masac": ["algo.hunters.imitate_at=sample"]}}
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(spec))
+    runs = {r.name: r.overrides for r in load_campaign(tmp_path / "c.yaml").runs}
+    assert runs["b/masac/seed0"][-1] == "algo.hunters.imitate_at=sample"
+    assert all("algo.hunters.imitate_at=sample" not in o
+               for name, o in runs.items() if name != "b/masac/seed0")
 
 
 def test_a_missing_campaign_file_is_a_clear_error(tmp_path, capsys):
