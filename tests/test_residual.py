@@ -173,6 +173,22 @@ def test_the_team_anchored_preset_adds_the_guide_and_the_right_of_way(tmp_path):
     assert new.algo.hunters.residual == "intercept" and new.env.game.shield_radius == 2.0
 
 
+def test_the_team_sampled_preset_pulls_the_hunters_draws_with_a_low_entropy_target(tmp_path):
+    # +preset=team_sampled: team_anchored, the pull on the hunters' own draws and an entropy
+    # target of -9 for the hunters; nothing else differs, for RCMAC and MASAC alike
+    from omegaconf import OmegaConf
+
+    from rcmac.api import compose
+
+    for algo in ("rcmac_hunt", "masac"):
+        common = [f"algo={algo}", "scenario=b", f"run_dir={tmp_path}"]
+        new = compose(["+preset=[make_train,hunt,evader_guided,team_sampled]", *common])
+        old = compose(["+preset=[make_train,hunt,evader_guided,team_anchored]", *common,
+                       "algo.hunters.imitate_at=sample", "algo.hunters.target_entropy=-9.0"])
+        assert OmegaConf.to_container(new) == OmegaConf.to_container(old)
+        assert new.algo.evader.target_entropy == "auto"
+
+
 def test_a_scale_per_action_component_keeps_the_base_where_it_is_0(tmp_path):
     from rcmac.training.trainer import Trainer
 
