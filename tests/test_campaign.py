@@ -53,7 +53,9 @@ def test_the_comparison_campaign_is_the_issue_grid_seed_by_seed():
     assert names[:4] == ["a/rcmac/seed0", "a/maddpg/seed0", "a/masac/seed0", "a/rcmac/seed1"]
     assert "b/rcmac_adversarial/seed2" in names and "a/rcmac_adversarial/seed0" not in names
     b = next(r for r in c.runs if r.scenario == "b")
-    assert b.overrides[0] == "+preset=[make_train,hunt,evader_guided,team]"
+    assert b.overrides[0] == "+preset=[make_train,hunt,evader_guided,team_sampled]"
+    maddpg_b = next(r for r in c.runs if r.name == "b/maddpg/seed0")
+    assert maddpg_b.overrides[-2:] == ("~algo.hunters.imitate_at", "~algo.hunters.target_entropy")
     assert b.folder == Path("/tmp/x/b/rcmac/seed0")
     assert "hydra.run.dir=/tmp/x/a/rcmac/seed0" in c.runs[0].train_command()
 

@@ -2,7 +2,7 @@
 # with `make train`'s recipe, in A (5 seeds), B and C (3 seeds), and RCMAC's competitor_mode
 # ablation in B. The primary budget is the same number of environment frames per run
 # (set per scenario below: about what RCMAC reaches in make train's 12 minutes in A, and
-# in 30 minutes in B and C, on one thread of a 2-core CPU); the same-wall-time table is
+# in 30 minutes or less in B and C, on one thread of a 2-core CPU); the same-wall-time table is
 # read from the policy snapshots every run keeps each minute (docs/results.md#budgets).
 #   rcmac-campaign comparison               # run (again: skips finished runs, resumes the rest)
 #   rcmac-campaign comparison --status      # where each run stands
@@ -33,11 +33,16 @@ scenarios:
     overrides: [scenario=a, train.max_frames=480000]
   b:
     seeds: [0, 1, 2]
-    presets: [team]         # the separation shield and the intercept guide
-    overrides: [scenario=b, train.max_frames=600000]
+    # the hunters a residual on the scripted intercept, pulled towards it on their own draws,
+    # behind the separation shield (docs/training.md#low-entropy-results); its first five runs,
+    # with +preset=team at 600,000 frames, are kept in bench/results/campaign/b_team
+    presets: [team_sampled]
+    overrides: [scenario=b, train.max_frames=480000]
+    algorithms:             # MADDPG's actor is deterministic: no draws to pull, no entropy
+      maddpg: ['~algo.hunters.imitate_at', '~algo.hunters.target_entropy']
   c:
     seeds: [0, 1, 2]
-    presets: [team]
+    presets: [team]         # waits for C's runs of +preset=team_sampled (docs/training.md)
     overrides: [scenario=c, train.max_frames=400000]
 tournament:
   games: 200                # games per pair of runs (an algorithm pair's cell pools seeds x seeds)
