@@ -153,6 +153,12 @@ def load_campaign(path: str | Path, out: str | Path | None = None) -> Campaign:
             raise CampaignError(f"{where}.algorithms: a mapping from the campaign's algorithms "
                                 f"({', '.join(algorithms)}) to their overrides in this scenario, "
                                 f"got {per_algo!r}")
+        for algo, extra in per_algo.items():
+            _as_list(extra, f"{where}.algorithms.{algo}")
+            only = (algorithms[algo] or {}).get("scenarios")
+            if only is not None and scen not in _as_list(only, f"{path}: algorithms.{algo}"):
+                raise CampaignError(f"{where}.algorithms.{algo}: {algo} does not run in {scen} "
+                                    f"(algorithms.{algo}.scenarios: {only})")
         seeds = s.get("seeds")
         if not isinstance(seeds, list) or not seeds or not all(
                 isinstance(k, int) and not isinstance(k, bool) for k in seeds):

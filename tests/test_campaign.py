@@ -91,6 +91,9 @@ def test_every_cell_of_the_comparison_composes_into_a_valid_config():
      "scenarios.a.algorithms: a mapping from the campaign's algorithms (masac, rcmac)"),
     ({"scenarios": {"a": {"seeds": [0], "algorithms": {"rcmac": "x=1"}}}},
      "scenarios.a.algorithms.rcmac: a list of strings"),
+    ({"algorithms": {"rcmac": {"overrides": ["algo=rcmac_hunt"], "scenarios": ["b"]}},
+      "scenarios": {"a": {"seeds": [0], "algorithms": {"rcmac": ["x=1"]}}}},
+     "scenarios.a.algorithms.rcmac: rcmac does not run in a"),
 ])
 def test_a_bad_campaign_file_is_refused_by_name(tmp_path, change, message):
     spec = yaml.safe_load(write_spec(tmp_path / "c.yaml", 100).read_text())

@@ -104,7 +104,7 @@ class MASAC(Algorithm):
     def imitation_action(self, batch: TensorDictBase) -> torch.Tensor:
         """The action ``train.imitate`` pulls: :meth:`deterministic_action`; with
         ``imitate_at=sample`` the actor's reparameterised draw ``tanh(loc + scale * eps)``,
-        whose expected squared distance to the label is the mean's plus the draw's variance,
+        whose expected squared distance to the label is about the mean's plus the draw's variance,
         so the pull also narrows the actor where the guide is followed."""
         if self.cfg.imitate_at == "mean":
             return self.deterministic_action(batch)

@@ -2,7 +2,8 @@
 # with `make train`'s recipe, in A (5 seeds), B and C (3 seeds), and RCMAC's competitor_mode
 # ablation in B. The primary budget is the same number of environment frames per run
 # (set per scenario below: about what RCMAC reaches in make train's 12 minutes in A, and
-# in 30 minutes or less in B and C, on one thread of a 2-core CPU); the same-wall-time table is
+# in 30 minutes in C, on one thread of a 2-core CPU; in B the budget +preset=team_sampled was
+# measured at); the same-wall-time table is
 # read from the policy snapshots every run keeps each minute (docs/results.md#budgets).
 #   rcmac-campaign comparison               # run (again: skips finished runs, resumes the rest)
 #   rcmac-campaign comparison --status      # where each run stands
