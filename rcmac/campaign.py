@@ -153,8 +153,9 @@ def load_campaign(path: str | Path, out: str | Path | None = None) -> Campaign:
             raise CampaignError(f"{where}.algorithms: a mapping from the campaign's algorithms "
                                 f"({', '.join(algorithms)}) to their overrides in this scenario, "
                                 f"got {per_algo!r}")
-        for algo, extra in per_algo.items():
-            _as_list(extra, f"{where}.algorithms.{algo}")
+        per_algo = {algo: _as_list(extra, f"{where}.algorithms.{algo}")
+                    for algo, extra in per_algo.items()}
+        for algo in per_algo:
             only = (algorithms[algo] or {}).get("scenarios")
             if only is not None and scen not in _as_list(only, f"{path}: algorithms.{algo}"):
                 raise CampaignError(f"{where}.algorithms.{algo}: {algo} does not run in {scen} "
@@ -180,7 +181,7 @@ def load_campaign(path: str | Path, out: str | Path | None = None) -> Campaign:
                 over.append(f"+preset=[{','.join(scen_presets)}]")
             over += common + scen_over + _as_list(a.get("overrides"),
                                                   f"{path}: algorithms.{algo}.overrides")
-            over += _as_list(per_algo.get(algo), f"{where}.algorithms.{algo}")
+            over += per_algo.get(algo, [])
             for o in over:
                 if _key(o) in ("seed", "run_dir", "resume", "hydra.run.dir"):
                     raise CampaignError(f"{path}: {o!r}: the campaign sets {_key(o)} itself")

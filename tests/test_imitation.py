@@ -107,6 +107,20 @@ def _hunters_imitating(tmp_path, imitate_at: str, algo: str = "rcmac"):
     return trainer.algos["hunters"], trainer.buffers["hunters"].sample()
 
 
+def _spread_grad(hunters, batch, actor, at: str) -> float:
+    """How much of the imitation loss's gradient (``imitate_at=at``) reaches the spread the
+    ``actor`` module returns second (RCMAC's log_std, MASAC's scale)."""
+    hunters.cfg.imitate_at = at
+    seen = []  # the actor's (loc, spread) of the pull's forward pass
+    hook = actor.register_forward_hook(lambda m, i, out: seen.append(out))
+    try:
+        loss = hunters.imitation_terms(batch)["loss_imitation"]
+    finally:
+        hook.remove()
+    (g,) = torch.autograd.grad(loss, seen[-1][1], allow_unused=True)
+    return 0.0 if g is None else float(g.abs().sum())
+
+
 def test_rcmac_imitation_at_rho_draws_pulls_the_actor_where_it_acts_in_training(tmp_path):
     # imitate_at=rho_draw: the pulled action is the actor's mean at a fresh draw of rho, not
     # at rho's mean (the test-time action), and the gradient reaches the actor only
@@ -133,21 +147,9 @@ def test_rcmac_imitation_of_its_samples_also_narrows_the_actor(tmp_path):
     # two pulls at the same batch differ: each is a fresh draw of the actor
     assert not torch.allclose(hunters.imitation_action(batch), hunters.imitation_action(batch))
     hunters.imitation_weight = 1.0
-
-    def spread_grad(at: str) -> float:
-        hunters.cfg.imitate_at = at
-        seen = []  # the actor's (loc, log_std) of the pull's forward pass
-        hook = hunters._actor.register_forward_hook(lambda m, i, out: seen.append(out))
-        try:
-            loss = hunters.imitation_terms(batch)["loss_imitation"]
-        finally:
-            hook.remove()
-        (g,) = torch.autograd.grad(loss, seen[-1][1], allow_unused=True)
-        return 0.0 if g is None else float(g.abs().sum())
-
-    assert spread_grad("sample") > 0
-    assert spread_grad("rho_draw") == 0.0
-    assert spread_grad("rho_mean") == 0.0
+    assert _spread_grad(hunters, batch, hunters._actor, "sample") > 0
+    assert _spread_grad(hunters, batch, hunters._actor, "rho_draw") == 0.0
+    assert _spread_grad(hunters, batch, hunters._actor, "rho_mean") == 0.0
 
 
 def test_masac_imitation_of_its_samples_also_narrows_the_actor(tmp_path):
@@ -160,20 +162,8 @@ def test_masac_imitation_of_its_samples_also_narrows_the_actor(tmp_path):
     hunters, batch = _hunters_imitating(tmp_path, "sample", algo="masac")
     assert not torch.allclose(hunters.imitation_action(batch), hunters.imitation_action(batch))
     hunters.imitation_weight = 1.0
-
-    def spread_grad(at: str) -> float:
-        hunters.cfg.imitate_at = at
-        seen = []  # the actor's (loc, scale) of the pull's forward pass
-        hook = hunters._actor_net.register_forward_hook(lambda m, i, out: seen.append(out))
-        try:
-            loss = hunters.imitation_terms(batch)["loss_imitation"]
-        finally:
-            hook.remove()
-        (g,) = torch.autograd.grad(loss, seen[-1][1], allow_unused=True)
-        return 0.0 if g is None else float(g.abs().sum())
-
-    assert spread_grad("sample") > 0
-    assert spread_grad("mean") == 0.0
+    assert _spread_grad(hunters, batch, hunters._actor_net, "sample") > 0
+    assert _spread_grad(hunters, batch, hunters._actor_net, "mean") == 0.0
     hunters.cfg.imitate_at = "mean"
     torch.testing.assert_close(hunters.imitation_action(batch),
                                hunters.deterministic_action(batch))
