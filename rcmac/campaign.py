@@ -12,6 +12,12 @@ machine or a closed laptop looks at every folder first:
   ``DIR.aborted-<n>`` and started again;
 * no folder: **started**.
 
+A finished or interrupted run whose ``config.yaml`` is not the experiment the file now
+asks for (another recipe, budget or setting: :func:`differences`) is **stale**: the
+campaign refuses to run until it is moved away, by hand or with ``--set-aside`` (to
+``DIR.stale-<n>``, then started again), so that a changed file never pools old runs with
+new ones; ``--restore`` leaves stale archived runs out.
+
 Runs are ordered seed by seed (every algorithm's seed 0 of a scenario before any seed 1),
 so a campaign cut short holds complete sets of seeds. ``--jobs N`` runs N at once, each a
 ``rcmac-train`` process of its own (one torch thread each on a small machine). Each run's
@@ -23,6 +29,7 @@ do, with the frames each run has reached.
 from __future__ import annotations
 
 import argparse
+import functools
 import itertools
 import os
 import shlex
@@ -204,6 +211,7 @@ def load_campaign(path: str | Path, out: str | Path | None = None) -> Campaign:
 # ----------------------------------------------------------------------------- state
 FINISHED, RUNNING, INTERRUPTED, ABORTED, TODO = ("finished", "running", "interrupted",
                                                  "aborted", "to do")
+STALE = "stale"  # finished or interrupted, but not the experiment the file now asks for
 
 
 def run_state(folder: Path) -> str:
@@ -220,6 +228,61 @@ def run_state(folder: Path) -> str:
     if (folder / "checkpoints" / "latest.pt").exists():
         return INTERRUPTED
     return ABORTED
+
+
+@functools.lru_cache(maxsize=256)
+def _experiment(overrides: tuple[str, ...]) -> dict:
+    from omegaconf import OmegaConf
+
+    from rcmac.api import compose
+    from rcmac.report import experiment_of
+
+    return experiment_of(OmegaConf.to_container(compose(list(overrides)), resolve=True))
+
+
+def _selections(overrides: tuple[str, ...]) -> tuple[str, ...]:
+    """The config-group choices alone (``algo=X``, ``scenario=Y``): the defaults that an
+    option added to the project after a run was made takes for it."""
+    return tuple(o for o in overrides if not o.startswith(("+", "~"))
+                 and "=" in o and "." not in _key(o) and "/" not in _key(o))
+
+
+def differences(run: RunSpec, folder: Path | None = None) -> list[str]:
+    """Where the config saved in ``folder`` (default: the run's own) is not the experiment
+    the campaign file asks for: one ``key: here X, file Y`` line each, none if the same.
+
+    Compared as the report pools runs (``rcmac.report.experiment_of``: without the seed,
+    the folder and logging keys). An option the project gained after the run was made is
+    absent from its config and the same experiment where the file leaves it at its default.
+    For an interrupted run (``checkpoints/latest.pt``, no summary) the keys a resume takes
+    from the file (the budget, evaluation and logging: ``rcmac.cli.RESUMABLE``) do not
+    count."""
+    from rcmac.cli import RESUMABLE
+    from rcmac.training.rundir import run_finished
+
+    folder = run.folder if folder is None else Path(folder)
+    try:
+        saved_cfg = yaml.safe_load((folder / "config.yaml").read_text())
+    except (OSError, yaml.YAMLError):
+        return []
+    from rcmac.report import experiment_of
+
+    saved = experiment_of(saved_cfg)
+    want = _experiment(run.overrides)
+    base = _experiment(_selections(run.overrides))
+    resumable = () if run_finished(folder) else RESUMABLE
+    lines = []
+    for k in sorted(set(saved) | set(want)):
+        if saved.get(k) == want.get(k):
+            continue
+        if k not in saved and want[k] == base.get(k):
+            continue  # an option added later, at its default: what the run did
+        if k not in want and k not in base:
+            continue  # an option the project no longer has
+        if any(k == a or (a.endswith(".") and k.startswith(a)) for a in resumable):
+            continue
+        lines.append(f"{k}: {saved.get(k, 'unset')} here, {want.get(k, 'unset')} in the file")
+    return lines
 
 
 def _progress(folder: Path) -> str:
@@ -243,9 +306,37 @@ def _progress(folder: Path) -> str:
 
 
 def status(campaign: Campaign) -> list[tuple[RunSpec, str, str]]:
-    """Every run with its state and progress."""
-    return [(r, s, _progress(r.folder) if s != FINISHED else "")
-            for r in campaign.runs for s in [run_state(r.folder)]]
+    """Every run with its state and progress (a stale run: where it differs)."""
+    rows = []
+    for r in campaign.runs:
+        s = run_state(r.folder)
+        diff = differences(r) if s in (FINISHED, INTERRUPTED) else []
+        if diff:
+            rows.append((r, STALE, f"was {s}; differs from the file in "
+                                   + ", ".join(d.partition(":")[0] for d in diff)))
+        else:
+            rows.append((r, s, _progress(r.folder) if s != FINISHED else ""))
+    return rows
+
+
+def stale_runs(runs: list[RunSpec]) -> list[tuple[RunSpec, list[str]]]:
+    """The finished or interrupted runs of ``runs`` that :func:`differences` finds stale."""
+    return [(r, d) for r in runs if run_state(r.folder) in (FINISHED, INTERRUPTED)
+            for d in [differences(r)] if d]
+
+
+def refuse_stale(stale: list[tuple[RunSpec, list[str]]]) -> None:
+    """:class:`CampaignError` listing each stale run and how it differs, with the fix."""
+    if not stale:
+        return
+    lines = [f"{len(stale)} run folder(s) hold another experiment than the campaign file "
+             "asks for:"]
+    for r, diff in stale:
+        lines.append(f"  {r.folder}: " + "; ".join(diff[:6])
+                     + (f"; and {len(diff) - 6} more" if len(diff) > 6 else ""))
+    lines.append("move them away (or put the file back), or run again with --set-aside to "
+                 "move them to <folder>.stale-<n> and start them again")
+    raise CampaignError("\n".join(lines))
 
 
 def compact(folder: Path, keep_snapshots: bool = True) -> int:
@@ -305,9 +396,11 @@ def archive(campaign: Campaign, dest: Path) -> list[str]:
     return done
 
 
-def restore(campaign: Campaign, src: Path) -> list[str]:
+def restore(campaign: Campaign, src: Path, refused: list[str] | None = None) -> list[str]:
     """Put archived runs back into the campaign's folder where it has none of them (an
-    archived run is finished: the next call skips it); returns the runs restored."""
+    archived run is finished: the next call skips it); returns the runs restored. An
+    archived run of another experiment than the file's (:func:`differences`) is left out,
+    with why in ``refused``."""
     import shutil
 
     back = []
@@ -319,6 +412,11 @@ def restore(campaign: Campaign, src: Path) -> list[str]:
 
         if not run_finished(archived):
             continue
+        diff = differences(r, archived)
+        if diff:
+            if refused is not None:
+                refused.append(f"{r.name}: not restored, another experiment ({'; '.join(diff)})")
+            continue
         shutil.copytree(archived, r.folder)
         back.append(r.name)
     return back
@@ -328,18 +426,30 @@ def _compacted(folder: Path) -> bool:
     return not (folder / "checkpoints" / "latest.pt").exists()
 
 
-def _aside(folder: Path) -> Path:
+def _aside(folder: Path, why: str = "aborted") -> Path:
     for n in itertools.count(1):
-        dst = folder.with_name(f"{folder.name}.aborted-{n}")
+        dst = folder.with_name(f"{folder.name}.{why}-{n}")
         if not dst.exists():
             folder.rename(dst)
             return dst
     raise AssertionError  # pragma: no cover
 
 
-def command_for(run: RunSpec) -> list[str] | None:
-    """The command that brings ``run`` forward (None: finished or running elsewhere)."""
+def command_for(run: RunSpec, set_aside: bool = False) -> list[str] | None:
+    """The command that brings ``run`` forward (None: finished or running elsewhere). A
+    stale run (:func:`differences`) is refused, or with ``set_aside`` moved to
+    ``FOLDER.stale-<n>`` and started again."""
     state = run_state(run.folder)
+    if state in (FINISHED, INTERRUPTED):
+        diff = differences(run)
+        if diff and not set_aside:
+            refuse_stale([(run, diff)])
+        if diff:
+            moved = _aside(run.folder, "stale")
+            print(f"{run.name}: another experiment than the file's ({diff[0]}"
+                  f"{'; ...' if len(diff) > 1 else ''}); moved to {moved.name}, started again",
+                  flush=True)
+            return run.train_command()
     if state in (FINISHED, RUNNING):
         return None
     if state == INTERRUPTED:
@@ -407,9 +517,10 @@ class _Pool:
 
 
 def run_campaign(campaign: Campaign, jobs: int | None = None,
-                 only: set[str] | None = None) -> int:
+                 only: set[str] | None = None, set_aside: bool = False) -> int:
     """Bring every run of ``campaign`` (of the scenarios in ``only``) to finished; return the
-    number that failed."""
+    number that failed. Stale runs (:func:`differences`) are refused before anything starts
+    (:class:`CampaignError`), or with ``set_aside`` moved away and started again."""
     def after(run: RunSpec) -> None:
         if campaign.compact:
             freed = compact(run.folder, campaign.keep_snapshots)
@@ -418,6 +529,8 @@ def run_campaign(campaign: Campaign, jobs: int | None = None,
 
     pool = _Pool(jobs or campaign.jobs, campaign.out / "logs", after)
     pending = [r for r in campaign.runs if only is None or r.scenario in only]
+    if not set_aside:
+        refuse_stale(stale_runs(pending))
     previous = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
 
     def handler(signum, frame):
@@ -431,7 +544,7 @@ def run_campaign(campaign: Campaign, jobs: int | None = None,
         for run in pending:
             if pool.stopping:
                 break
-            cmd = command_for(run)
+            cmd = command_for(run, set_aside)
             if cmd is None:
                 continue
             while len(pool.live) >= pool.jobs:
@@ -484,6 +597,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="copy the finished runs' results and policies to DIR (small: keep it)")
     p.add_argument("--restore", metavar="DIR",
                    help="put the runs archived in DIR back, where the campaign has none")
+    p.add_argument("--set-aside", action="store_true",
+                   help="move the runs of another experiment than the file's (stale) to "
+                        "<folder>.stale-<n> and start them again, instead of refusing")
     p.add_argument("--no-report", action="store_true",
                    help="do not play the tournament and write the report at the end")
     args = p.parse_args(argv)
@@ -515,9 +631,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"archived {len(done)} finished runs to {args.archive}")
         return 0
     if args.restore:
-        back = restore(campaign, Path(args.restore))
+        refused: list[str] = []
+        back = restore(campaign, Path(args.restore), refused)
         print(f"restored {len(back)} runs from {args.restore}" +
               (f": {', '.join(back)}" if back else ""))
+        for line in refused:
+            print(f"  {line}")
         return 0
     if args.compact:
         for r in campaign.runs:
@@ -531,7 +650,11 @@ def main(argv: list[str] | None = None) -> int:
                   f"{len(campaign.runs) - 1}", file=sys.stderr)
             return 2
         run = campaign.runs[args.task]
-        cmd = command_for(run)
+        try:
+            cmd = command_for(run, args.set_aside)
+        except CampaignError as err:
+            print(f"rcmac-campaign: {err}", file=sys.stderr)
+            return 2
         if cmd is None:
             print(f"{run.name}: {run_state(run.folder)}; nothing to do")
             return 0
@@ -542,7 +665,11 @@ def main(argv: list[str] | None = None) -> int:
         return rc
     t0 = time.time()
     only = set(args.only) if args.only else None
-    failed = run_campaign(campaign, args.jobs, only)
+    try:
+        failed = run_campaign(campaign, args.jobs, only, args.set_aside)
+    except CampaignError as err:
+        print(f"rcmac-campaign: {err}", file=sys.stderr)
+        return 2
     print(f"campaign {campaign.name}: {(time.time() - t0) / 60:.1f} min in this sitting")
     counts = print_status(campaign)
     if failed < 0:

@@ -265,3 +265,83 @@ def test_an_option_added_later_is_the_same_experiment_when_off(tmp_path):
     (m / "config.yaml").write_text(yaml.safe_dump(cfg))
     lines = differing_settings(find_runs(tmp_path))
     assert len(lines) == 1 and "eval.panel_mean_jitter" in lines[0]
+
+
+def _saved_run(folder: Path, overrides, finished: bool, drop: tuple[str, ...] = ()) -> None:
+    """A run folder as rcmac-train leaves it, made from ``overrides`` (no training)."""
+    from omegaconf import OmegaConf
+
+    from rcmac.api import compose
+
+    cfg = OmegaConf.to_container(compose(list(overrides)), resolve=True)
+    for key in drop:  # an option the project gained after the run was made
+        *parents, leaf = key.split(".")
+        node = cfg
+        for p in parents:
+            node = node[p]
+        del node[leaf]
+    folder.mkdir(parents=True)
+    (folder / "config.yaml").write_text(yaml.safe_dump(cfg))
+    (folder / "checkpoints").mkdir()
+    (folder / "checkpoints" / "latest.pt").write_bytes(b"")
+    if finished:
+        (folder / "eval").mkdir()
+        (folder / "eval" / "summary.json").write_text(json.dumps({"training_wall_time_s": 1}))
+
+
+def test_a_run_of_another_experiment_is_refused_and_can_be_set_aside(tmp_path, capsys):
+    """A finished run made with other settings than the file now gives (an old recipe, a
+    budget) is never skipped as if it were the file's: the campaign names it and where it
+    differs, starts nothing, and with --set-aside moves it away and starts it again."""
+    from rcmac.campaign import STALE, differences, restore, status
+
+    spec = write_spec(tmp_path / "c.yaml", 100)
+    out = tmp_path / "out"
+    c = load_campaign(spec, out=out)
+    run = c.runs[0]
+    _saved_run(run.folder, run.overrides, finished=True)
+    assert differences(run) == []  # the file's own experiment: skipped as finished
+    import shutil
+
+    shutil.rmtree(run.folder)
+    _saved_run(run.folder, [*run.overrides, "train.max_frames=999", "env.num_envs=8"],
+               finished=True)
+    diff = differences(run)
+    assert [d.partition(":")[0] for d in diff] == ["env.num_envs", "train.max_frames"]
+    assert "999 here, 100 in the file" in diff[1]
+    assert status(c)[0][1] == STALE
+    assert main([str(spec), "--out", str(out), "--no-report"]) == 2
+    err = capsys.readouterr().err
+    assert str(run.folder) in err and "env.num_envs: 8 here, 4 in the file" in err
+    assert "--set-aside" in err and not (out / "logs").exists()  # nothing started
+    assert main([str(spec), "--out", str(out), "--task", "0"]) == 2
+
+    # interrupted: the budget a resume takes from the file does not count; the rest does
+    shutil.rmtree(run.folder)
+    _saved_run(run.folder, [*run.overrides, "train.max_frames=999"], finished=False)
+    assert differences(run) == [] and run_state(run.folder) == INTERRUPTED
+    shutil.rmtree(run.folder)
+    _saved_run(run.folder, [*run.overrides, "env.num_envs=8"], finished=False)
+    assert [d.partition(":")[0] for d in differences(run)] == ["env.num_envs"]
+    cmd = command_for(run, set_aside=True)
+    assert f"hydra.run.dir={run.folder}" in cmd and "resume=" not in " ".join(cmd)
+    assert not run.folder.exists()
+    assert (run.folder.parent / "seed0.stale-1" / "config.yaml").exists()
+
+    # an option added to the project later is absent from an old run's config: the same
+    # experiment where the file leaves it at its default, another where the file sets it
+    _saved_run(run.folder, run.overrides, finished=True, drop=("algo.hunters.imitate_at",))
+    assert differences(run) == []
+    spec2 = write_spec(tmp_path / "c2.yaml", 100)
+    doc = yaml.safe_load(spec2.read_text())
+    doc["algorithms"]["rcmac"]["overrides"].append("algo.hunters.imitate_at=sample")
+    spec2.write_text(yaml.safe_dump(doc, sort_keys=False))
+    run2 = load_campaign(spec2, out=out).runs[0]
+    assert differences(run2) == ['algo.hunters.imitate_at: unset here, "sample" in the file']
+
+    # restore leaves an archived run of another experiment out, and says why
+    refused: list[str] = []
+    fresh = load_campaign(spec2, out=tmp_path / "fresh")
+    assert restore(fresh, out, refused) == []
+    assert len(refused) == 1 and refused[0].startswith("a/rcmac/seed0: not restored, another experiment")
+    assert not fresh.runs[0].folder.exists()
