@@ -26,9 +26,12 @@ from omegaconf import DictConfig, OmegaConf
 __all__ = ["LoadedRun", "TrainResult", "compose", "evaluate", "load", "make_env", "train"]
 
 
-def compose(overrides: Sequence[str] = (), config_name: str = "config") -> DictConfig:
+def compose(overrides: Sequence[str] = (), config_name: str = "config",
+            return_hydra_config: bool = False) -> DictConfig:
     """The composed config of ``rcmac-train overrides...`` (``config_name="eval"``: of
-    ``rcmac-eval``), with ``run_dir`` left to the caller. Unknown keys raise Hydra's error."""
+    ``rcmac-eval``), with ``run_dir`` left to the caller. Unknown keys raise Hydra's error.
+    ``return_hydra_config``: with Hydra's own node (``hydra.runtime.choices``: the config
+    group chosen for each slot, presets' choices included)."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
@@ -46,7 +49,8 @@ def compose(overrides: Sequence[str] = (), config_name: str = "config") -> DictC
     try:
         with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3",
                                    job_name=f"rcmac-{'train' if config_name == 'config' else 'eval'}"):
-            cfg = hydra_compose(config_name=config_name, overrides=overrides)
+            cfg = hydra_compose(config_name=config_name, overrides=overrides,
+                                return_hydra_config=return_hydra_config)
     finally:
         if was:
             GlobalHydra.instance().initialize(saved)

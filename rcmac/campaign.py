@@ -231,46 +231,67 @@ def run_state(folder: Path) -> str:
 
 
 @functools.lru_cache(maxsize=256)
-def _experiment(overrides: tuple[str, ...]) -> dict:
-    from omegaconf import OmegaConf
+def _experiment(overrides: tuple[str, ...]) -> tuple[dict, tuple[str, ...]]:
+    """The experiment ``rcmac-train overrides...`` runs (flattened, nulls kept) and its
+    config-group choices as overrides (``algo=X``, ``agent@algo.evader=Y``, ``scenario=Z``,
+    presets' choices included): what an option added to the project later defaults to."""
+    from omegaconf import OmegaConf, open_dict
 
     from rcmac.api import compose
     from rcmac.report import experiment_of
 
-    return experiment_of(OmegaConf.to_container(compose(list(overrides)), resolve=True))
+    try:
+        cfg = compose(list(overrides), return_hydra_config=True)
+    except Exception as err:  # Hydra's errors name the override that does not compose
+        raise CampaignError(f"the campaign's overrides {' '.join(overrides)} do not compose: "
+                            f"{str(err).splitlines()[0]}") from err
+    choices = OmegaConf.to_container(cfg.hydra.runtime.choices)
+    with open_dict(cfg):
+        del cfg["hydra"]
+    groups = tuple(f"{k}={v}" for k, v in choices.items()
+                   if v is not None and not k.startswith("hydra/"))
+    return experiment_of(OmegaConf.to_container(cfg, resolve=True), keep_null=True), groups
 
 
-def _selections(overrides: tuple[str, ...]) -> tuple[str, ...]:
-    """The config-group choices alone (``algo=X``, ``scenario=Y``): the defaults that an
-    option added to the project after a run was made takes for it."""
-    return tuple(o for o in overrides if not o.startswith(("+", "~"))
-                 and "=" in o and "." not in _key(o) and "/" not in _key(o))
+def _named(key: str, names: list[str]) -> bool:
+    return any(key == n or key.startswith(n + ".") for n in names)
 
 
 def differences(run: RunSpec, folder: Path | None = None) -> list[str]:
     """Where the config saved in ``folder`` (default: the run's own) is not the experiment
-    the campaign file asks for: one ``key: here X, file Y`` line each, none if the same.
+    the campaign file asks for: one ``key: X here, Y in the file`` line each, none if the
+    same.
 
     Compared as the report pools runs (``rcmac.report.experiment_of``: without the seed,
-    the folder and logging keys). An option the project gained after the run was made is
-    absent from its config and the same experiment where the file leaves it at its default.
-    For an interrupted run (``checkpoints/latest.pt``, no summary) the keys a resume takes
-    from the file (the budget, evaluation and logging: ``rcmac.cli.RESUMABLE``) do not
-    count."""
+    the folder and logging keys; null is a value). An option the project gained after the
+    run was made is absent from its config: the same experiment where the file leaves it at
+    the default of the config groups the file chooses, another where the file sets it. For
+    an interrupted run (``checkpoints/latest.pt``, no summary) the budget, evaluation and
+    logging keys that the file's overrides name do not count: its resume takes them from
+    the file (``rcmac.cli.RESUMABLE``)."""
     from rcmac.cli import RESUMABLE
+    from rcmac.report import experiment_of
     from rcmac.training.rundir import run_finished
 
     folder = run.folder if folder is None else Path(folder)
+    cfg_file = folder / "config.yaml"
+    if not cfg_file.exists():
+        return []  # (a folder killed before it wrote one: aborted, started again)
     try:
-        saved_cfg = yaml.safe_load((folder / "config.yaml").read_text())
-    except (OSError, yaml.YAMLError):
-        return []
-    from rcmac.report import experiment_of
+        saved_cfg = yaml.safe_load(cfg_file.read_text()) or {}
+        saved = experiment_of(saved_cfg, keep_null=True)
+    except (OSError, yaml.YAMLError, AttributeError) as err:
+        return [f"config.yaml: unreadable ({err.__class__.__name__})"]
+    want, groups = _experiment(run.overrides)
+    base, _ = _experiment(groups)
+    resumed: list[str] = []
+    if not run_finished(folder):
+        resumed = [_key(o) for o in run.overrides if _named(_key(o), [
+            a.rstrip(".") for a in RESUMABLE])]
 
-    saved = experiment_of(saved_cfg)
-    want = _experiment(run.overrides)
-    base = _experiment(_selections(run.overrides))
-    resumable = () if run_finished(folder) else RESUMABLE
+    def shown(d: dict, k: str) -> str:
+        return d[k] if k in d else "unset"
+
     lines = []
     for k in sorted(set(saved) | set(want)):
         if saved.get(k) == want.get(k):
@@ -279,9 +300,9 @@ def differences(run: RunSpec, folder: Path | None = None) -> list[str]:
             continue  # an option added later, at its default: what the run did
         if k not in want and k not in base:
             continue  # an option the project no longer has
-        if any(k == a or (a.endswith(".") and k.startswith(a)) for a in resumable):
-            continue
-        lines.append(f"{k}: {saved.get(k, 'unset')} here, {want.get(k, 'unset')} in the file")
+        if _named(k, resumed):
+            continue  # the resume takes it from the file
+        lines.append(f"{k}: {shown(saved, k)} here, {shown(want, k)} in the file")
     return lines
 
 
@@ -384,6 +405,11 @@ def archive(campaign: Campaign, dest: Path) -> list[str]:
     for r in campaign.runs:
         if run_state(r.folder) != FINISHED:
             continue
+        diff = differences(r)
+        if diff:
+            print(f"{r.name}: not archived, another experiment than the file's ({diff[0]}"
+                  f"{'; ...' if len(diff) > 1 else ''})", file=sys.stderr)
+            continue
         if not _compacted(r.folder):
             compact(r.folder, campaign.keep_snapshots)
         target = Path(dest) / r.scenario / r.algorithm / f"seed{r.seed}"
@@ -415,7 +441,9 @@ def restore(campaign: Campaign, src: Path, refused: list[str] | None = None) -> 
         diff = differences(r, archived)
         if diff:
             if refused is not None:
-                refused.append(f"{r.name}: not restored, another experiment ({'; '.join(diff)})")
+                refused.append(f"{r.name}: not restored, another experiment ("
+                               + "; ".join(diff[:6])
+                               + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "") + ")")
             continue
         shutil.copytree(archived, r.folder)
         back.append(r.name)
@@ -544,7 +572,12 @@ def run_campaign(campaign: Campaign, jobs: int | None = None,
         for run in pending:
             if pool.stopping:
                 break
-            cmd = command_for(run, set_aside)
+            try:
+                cmd = command_for(run, set_aside)
+            except CampaignError as err:  # became stale since the check (another process)
+                print(f"rcmac-campaign: {err}", file=sys.stderr, flush=True)
+                pool.failed.append((run, 2))
+                continue
             if cmd is None:
                 continue
             while len(pool.live) >= pool.jobs:
@@ -616,6 +649,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.jobs is not None and args.jobs < 1:
         print("rcmac-campaign: --jobs must be >= 1", file=sys.stderr)
         return 2
+    try:
+        return _dispatch(args, campaign)
+    except CampaignError as err:
+        print(f"rcmac-campaign: {err}", file=sys.stderr)
+        return 2
+
+
+def _dispatch(args: argparse.Namespace, campaign: Campaign) -> int:
     if args.status:
         print_status(campaign)
         return 0
@@ -650,11 +691,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{len(campaign.runs) - 1}", file=sys.stderr)
             return 2
         run = campaign.runs[args.task]
-        try:
-            cmd = command_for(run, args.set_aside)
-        except CampaignError as err:
-            print(f"rcmac-campaign: {err}", file=sys.stderr)
-            return 2
+        cmd = command_for(run, args.set_aside)
         if cmd is None:
             print(f"{run.name}: {run_state(run.folder)}; nothing to do")
             return 0
@@ -665,11 +702,7 @@ def main(argv: list[str] | None = None) -> int:
         return rc
     t0 = time.time()
     only = set(args.only) if args.only else None
-    try:
-        failed = run_campaign(campaign, args.jobs, only, args.set_aside)
-    except CampaignError as err:
-        print(f"rcmac-campaign: {err}", file=sys.stderr)
-        return 2
+    failed = run_campaign(campaign, args.jobs, only, args.set_aside)
     print(f"campaign {campaign.name}: {(time.time() - t0) / 60:.1f} min in this sitting")
     counts = print_status(campaign)
     if failed < 0:

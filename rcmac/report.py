@@ -148,8 +148,8 @@ def find_runs(root: str | Path, problems: list[str] | None = None) -> list[Run]:
         if ".hydra" in path.parts or not (path / "metrics").exists() and \
                 not (path / "eval").exists():
             continue  # Hydra's own copy, or not a run folder of rcmac-train
-        if ".aborted-" in path.name:  # set aside by rcmac-campaign (killed before a checkpoint)
-            continue
+        if ".aborted-" in path.name or ".stale-" in path.name:
+            continue  # set aside by rcmac-campaign (killed before a checkpoint; stale)
         if not (path / "eval" / "summary.json").exists():
             problems.append(f"{path}: unfinished (no eval/summary.json): not included; "
                             f"finish it with rcmac-train resume={path}")
@@ -181,11 +181,12 @@ def _flat(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def experiment_of(cfg: dict) -> dict:
+def experiment_of(cfg: dict, keep_null: bool = False) -> dict:
     """The run's config without its seed and the keys that do not change the experiment.
-    A key set to null is left out with them: an option added to the project later is
-    absent from older runs' configs and null (off) in newer ones, the same experiment."""
-    return {k: v for k, v in _flat(cfg).items() if v != "null"
+    A key set to null is left out with them (unless ``keep_null``): an option added to the
+    project later is absent from older runs' configs and null (off) in newer ones, the same
+    experiment."""
+    return {k: v for k, v in _flat(cfg).items() if (keep_null or v != "null")
             and not any(k == n or k.startswith(n + ".") for n in NOT_THE_EXPERIMENT)}
 
 

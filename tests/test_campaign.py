@@ -201,6 +201,8 @@ def test_a_killed_campaign_resumes_its_runs_and_skips_finished_ones(tmp_path):
     # archived (small), then restored into a fresh folder: finished there, nothing to run
     from rcmac.campaign import archive, restore
 
+    assert archive(c, tmp_path / "kept") == []  # c read the file's first budget: stale
+    c = load_campaign(spec, out=out)
     assert archive(c, tmp_path / "kept") == ["a/rcmac/seed0", "a/masac/seed0"]
     size = sum(f.stat().st_size for f in (tmp_path / "kept").rglob("*") if f.is_file())
     assert not list((tmp_path / "kept").rglob("latest.pt")) and size < 5 * 2**20
@@ -323,15 +325,31 @@ def test_a_run_of_another_experiment_is_refused_and_can_be_set_aside(tmp_path, c
     shutil.rmtree(run.folder)
     _saved_run(run.folder, [*run.overrides, "env.num_envs=8"], finished=False)
     assert [d.partition(":")[0] for d in differences(run)] == ["env.num_envs"]
+    shutil.rmtree(run.folder)  # an evaluation key the file takes from a preset, not named:
+    _saved_run(run.folder, [*run.overrides, "eval.panel_mean_jitter=3"], finished=False)
+    assert differences(run) == ["eval.panel_mean_jitter: 3.0 here, 10.0 in the file"]
+    shutil.rmtree(run.folder)  # null is a value: an option on here, off in the file
+    _saved_run(run.folder, [*run.overrides, "env.num_envs=8",
+                            "algo.hunters.residual=intercept"], finished=False)
+    assert differences(run)[0] == 'algo.hunters.residual: "intercept" here, null in the file'
     cmd = command_for(run, set_aside=True)
     assert f"hydra.run.dir={run.folder}" in cmd and "resume=" not in " ".join(cmd)
     assert not run.folder.exists()
     assert (run.folder.parent / "seed0.stale-1" / "config.yaml").exists()
+    from rcmac.report import find_runs
+
+    problems: list[str] = []
+    assert find_runs(out, problems) == [] and problems == []  # the report leaves it out
 
     # an option added to the project later is absent from an old run's config: the same
     # experiment where the file leaves it at its default, another where the file sets it
     _saved_run(run.folder, run.overrides, finished=True, drop=("algo.hunters.imitate_at",))
     assert differences(run) == []
+    masac_evader = load_campaign(write_spec(tmp_path / "c3.yaml", 100, overrides=[
+        *TINY, "agent@algo.evader=masac"]), out=tmp_path / "c3").runs[0]
+    _saved_run(masac_evader.folder, masac_evader.overrides, finished=True,
+               drop=("algo.evader.imitate_at",))  # the default of the group chosen for it
+    assert differences(masac_evader) == []
     spec2 = write_spec(tmp_path / "c2.yaml", 100)
     doc = yaml.safe_load(spec2.read_text())
     doc["algorithms"]["rcmac"]["overrides"].append("algo.hunters.imitate_at=sample")
