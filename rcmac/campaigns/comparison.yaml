@@ -43,8 +43,10 @@ scenarios:
       maddpg: ['~algo.hunters.imitate_at', '~algo.hunters.target_entropy']
   c:
     seeds: [0, 1, 2]
-    presets: [team]         # waits for C's runs of +preset=team_sampled (docs/training.md)
+    presets: [team_sampled]  # the B recipe; its C runs: docs/training.md#low-entropy-results
     overrides: [scenario=c, train.max_frames=400000]
+    algorithms:
+      maddpg: ['~algo.hunters.imitate_at', '~algo.hunters.target_entropy']
 tournament:
   games: 200                # games per pair of runs (an algorithm pair's cell pools seeds x seeds)
   start_jitter: 0.0
