@@ -32,29 +32,9 @@ def compose(overrides: Sequence[str] = (), config_name: str = "config",
     ``rcmac-eval``), with ``run_dir`` left to the caller. Unknown keys raise Hydra's error.
     ``return_hydra_config``: with Hydra's own node (``hydra.runtime.choices``: the config
     group chosen for each slot, presets' choices included)."""
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
+    from rcmac.cli import compose_config
 
-    from rcmac.cli import CONF_DIR
-
-    overrides = list(overrides)
-    if config_name == "config" and not any(o.split("=")[0].lstrip("+~") == "run_dir"
-                                           for o in overrides):
-        overrides.append("run_dir=.")  # (the config's default needs a Hydra run to resolve)
-    was = GlobalHydra.instance().is_initialized()
-    if was:  # e.g. inside a Hydra app: compose beside it, then put it back
-        saved = GlobalHydra.instance().hydra
-        GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3",
-                                   job_name=f"rcmac-{'train' if config_name == 'config' else 'eval'}"):
-            cfg = hydra_compose(config_name=config_name, overrides=overrides,
-                                return_hydra_config=return_hydra_config)
-    finally:
-        if was:
-            GlobalHydra.instance().initialize(saved)
-    return cfg
+    return compose_config(overrides, config_name, return_hydra_config)
 
 
 @dataclass

@@ -237,11 +237,11 @@ def _experiment(overrides: tuple[str, ...]) -> tuple[dict, tuple[str, ...]]:
     presets' choices included): what an option added to the project later defaults to."""
     from omegaconf import OmegaConf, open_dict
 
-    from rcmac.api import compose
+    from rcmac.cli import compose_config
     from rcmac.report import experiment_of
 
     try:
-        cfg = compose(list(overrides), return_hydra_config=True)
+        cfg = compose_config(list(overrides), return_hydra_config=True)
     except Exception as err:  # Hydra's errors name the override that does not compose
         raise CampaignError(f"the campaign's overrides {' '.join(overrides)} do not compose: "
                             f"{str(err).splitlines()[0]}") from err

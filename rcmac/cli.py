@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import signal
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import hydra
@@ -16,6 +17,33 @@ from rcmac.training.config import register_configs
 
 CONF_DIR = str(conf_dir())  # the repository's conf/, or the copy inside an installed wheel
 register_configs()
+
+
+def compose_config(overrides: Sequence[str] = (), config_name: str = "config",
+                   return_hydra_config: bool = False) -> DictConfig:
+    """``rcmac.api.compose`` (docs/python.md), here at the command-line edge so that
+    ``rcmac-campaign`` composes its runs' configs as ``rcmac-train`` does."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    overrides = list(overrides)
+    if config_name == "config" and not any(o.split("=")[0].lstrip("+~") == "run_dir"
+                                           for o in overrides):
+        overrides.append("run_dir=.")  # (the config's default needs a Hydra run to resolve)
+    was = GlobalHydra.instance().is_initialized()
+    if was:  # e.g. inside a Hydra app: compose beside it, then put it back
+        saved = GlobalHydra.instance().hydra
+        GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3",
+                                   job_name=f"rcmac-{'train' if config_name == 'config' else 'eval'}"):
+            cfg = hydra_compose(config_name=config_name, overrides=overrides,
+                                return_hydra_config=return_hydra_config)
+    finally:
+        if was:
+            GlobalHydra.instance().initialize(saved)
+    return cfg
 
 
 #: what ``rcmac-train resume=RUN_DIR ...`` may change; everything else is the run's own
