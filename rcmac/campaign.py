@@ -69,16 +69,20 @@ class RunSpec:
         return [sys.executable, "-m", "rcmac.train", *self.overrides, f"seed={self.seed}",
                 f"hydra.run.dir={self.folder}"]
 
-    def resume_command(self) -> list[str]:
-        """``rcmac-train resume=DIR`` with the campaign's overrides that a resume may change
-        (``rcmac.cli.RESUMABLE``: the budget, evaluation and logging; a budget changed in the
-        file applies to the runs not yet finished); a resumed run keeps the rest of its own
-        config."""
+    def resumable_overrides(self) -> list[str]:
+        """The campaign's overrides that a resume may change (``rcmac.cli.RESUMABLE``: the
+        budget, evaluation and logging): what a resume takes from the file."""
         from rcmac.cli import RESUMABLE
 
-        keep = [o for o in self.overrides
+        return [o for o in self.overrides
                 if any(_key(o) == k or (k.endswith(".") and _key(o).startswith(k))
                        for k in RESUMABLE)]
+
+    def resume_command(self) -> list[str]:
+        """``rcmac-train resume=DIR`` with :meth:`resumable_overrides` (a budget changed in
+        the file applies to the runs not yet finished); a resumed run keeps the rest of its
+        own config."""
+        keep = self.resumable_overrides()
         scratch = self.folder.parent / f".{self.folder.name}.resume"
         return [sys.executable, "-m", "rcmac.train", f"resume={self.folder}", *keep,
                 f"hydra.run.dir={scratch}"]
@@ -257,6 +261,11 @@ def _named(key: str, names: list[str]) -> bool:
     return any(key == n or key.startswith(n + ".") for n in names)
 
 
+def _listed(diff: list[str], most: int = 6) -> str:
+    """The first ``most`` of :func:`differences`' lines, and how many more there are."""
+    return "; ".join(diff[:most]) + (f"; and {len(diff) - most} more" if len(diff) > most else "")
+
+
 def differences(run: RunSpec, folder: Path | None = None) -> list[str]:
     """Where the config saved in ``folder`` (default: the run's own) is not the experiment
     the campaign file asks for: one ``key: X here, Y in the file`` line each, none if the
@@ -269,7 +278,6 @@ def differences(run: RunSpec, folder: Path | None = None) -> list[str]:
     an interrupted run (``checkpoints/latest.pt``, no summary) the budget, evaluation and
     logging keys that the file's overrides name do not count: its resume takes them from
     the file (``rcmac.cli.RESUMABLE``)."""
-    from rcmac.cli import RESUMABLE
     from rcmac.report import experiment_of
     from rcmac.training.rundir import run_finished
 
@@ -284,10 +292,7 @@ def differences(run: RunSpec, folder: Path | None = None) -> list[str]:
         return [f"config.yaml: unreadable ({err.__class__.__name__})"]
     want, groups = _experiment(run.overrides)
     base, _ = _experiment(groups)
-    resumed: list[str] = []
-    if not run_finished(folder):
-        resumed = [_key(o) for o in run.overrides if _named(_key(o), [
-            a.rstrip(".") for a in RESUMABLE])]
+    resumed = [] if run_finished(folder) else [_key(o) for o in run.resumable_overrides()]
 
     def shown(d: dict, k: str) -> str:
         return d[k] if k in d else "unset"
@@ -353,8 +358,7 @@ def refuse_stale(stale: list[tuple[RunSpec, list[str]]]) -> None:
     lines = [f"{len(stale)} run folder(s) hold another experiment than the campaign file "
              "asks for:"]
     for r, diff in stale:
-        lines.append(f"  {r.folder}: " + "; ".join(diff[:6])
-                     + (f"; and {len(diff) - 6} more" if len(diff) > 6 else ""))
+        lines.append(f"  {r.folder}: {_listed(diff)}")
     lines.append("move them away (or put the file back), or run again with --set-aside to "
                  "move them to <folder>.stale-<n> and start them again")
     raise CampaignError("\n".join(lines))
@@ -407,8 +411,8 @@ def archive(campaign: Campaign, dest: Path) -> list[str]:
             continue
         diff = differences(r)
         if diff:
-            print(f"{r.name}: not archived, another experiment than the file's ({diff[0]}"
-                  f"{'; ...' if len(diff) > 1 else ''})", file=sys.stderr)
+            print(f"{r.name}: not archived, another experiment than the file's "
+                  f"({_listed(diff, 1)})", file=sys.stderr)
             continue
         if not _compacted(r.folder):
             compact(r.folder, campaign.keep_snapshots)
@@ -441,9 +445,7 @@ def restore(campaign: Campaign, src: Path, refused: list[str] | None = None) -> 
         diff = differences(r, archived)
         if diff:
             if refused is not None:
-                refused.append(f"{r.name}: not restored, another experiment ("
-                               + "; ".join(diff[:6])
-                               + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "") + ")")
+                refused.append(f"{r.name}: not restored, another experiment ({_listed(diff)})")
             continue
         shutil.copytree(archived, r.folder)
         back.append(r.name)
@@ -474,9 +476,8 @@ def command_for(run: RunSpec, set_aside: bool = False) -> list[str] | None:
             refuse_stale([(run, diff)])
         if diff:
             moved = _aside(run.folder, "stale")
-            print(f"{run.name}: another experiment than the file's ({diff[0]}"
-                  f"{'; ...' if len(diff) > 1 else ''}); moved to {moved.name}, started again",
-                  flush=True)
+            print(f"{run.name}: another experiment than the file's ({_listed(diff, 1)}); "
+                  f"moved to {moved.name}, started again", flush=True)
             return run.train_command()
     if state in (FINISHED, RUNNING):
         return None
