@@ -401,8 +401,9 @@ ARCHIVED = ("config.yaml", "eval/summary.json", "eval/panel.json", "eval/episode
 
 def archive(campaign: Campaign, dest: Path) -> list[str]:
     """Copy every finished run's results (numbers, logs, ``final.pt``'s policies, about
-    1 MB a run in A) to ``dest`` in the campaign's layout: a folder small enough to keep
-    (commit, copy to another machine) that :func:`restore` puts back."""
+    1 MB a run in A) and the tournaments played (``<scenario>/tournament/``) to ``dest`` in
+    the campaign's layout: a folder small enough to keep (commit, copy to another machine)
+    that :func:`restore` puts back."""
     import shutil
 
     done = []
@@ -423,14 +424,19 @@ def archive(campaign: Campaign, dest: Path) -> list[str]:
                 (target / name).parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(src, target / name)
         done.append(r.name)
+    for s in {r.scenario for r in campaign.runs if r.name in done}:  # the tournaments
+        played = campaign.out / s / "tournament"                     # played on them
+        if played.is_dir():
+            shutil.copytree(played, Path(dest) / s / "tournament", dirs_exist_ok=True)
     return done
 
 
 def restore(campaign: Campaign, src: Path, refused: list[str] | None = None) -> list[str]:
     """Put archived runs back into the campaign's folder where it has none of them (an
-    archived run is finished: the next call skips it); returns the runs restored. An
-    archived run of another experiment than the file's (:func:`differences`) is left out,
-    with why in ``refused``."""
+    archived run is finished: the next call skips it) and the archived tournaments where it
+    has none (:func:`rcmac.tournament.play_tournament` reads one back only if it was played
+    on the same runs); returns the runs restored. An archived run of another experiment than
+    the file's (:func:`differences`) is left out, with why in ``refused``."""
     import shutil
 
     back = []
@@ -449,6 +455,10 @@ def restore(campaign: Campaign, src: Path, refused: list[str] | None = None) -> 
             continue
         shutil.copytree(archived, r.folder)
         back.append(r.name)
+    for s in campaign.scenarios():  # a tournament is replayed when its runs differ
+        kept, played = Path(src) / s / "tournament", campaign.out / s / "tournament"
+        if kept.is_dir() and not played.exists():
+            shutil.copytree(kept, played)
     return back
 
 

@@ -210,7 +210,11 @@ def test_a_killed_campaign_resumes_its_runs_and_skips_finished_ones(tmp_path):
     assert restore(fresh, tmp_path / "kept") == ["a/rcmac/seed0", "a/masac/seed0"]
     assert [run_state(r.folder) for r in fresh.runs] == [FINISHED, FINISHED]
     assert restore(fresh, tmp_path / "kept") == []  # never over a run already there
-    assert write_report(tmp_path / "fresh").read_text().startswith("# Results: 2 runs under")
+    # the tournament comes back with its runs: the report of the restored folder has it
+    assert (tmp_path / "kept" / "a" / "tournament" / "final" / "tournament.json").exists()
+    assert (fresh.out / "a" / "tournament" / "final" / "crossplay.csv").exists()
+    md = write_report(tmp_path / "fresh").read_text()
+    assert md.startswith("# Results: 2 runs under") and "## Tournament" in md
 
 
 def test_iqm_is_the_mean_of_the_middle_half():
