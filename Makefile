@@ -88,7 +88,7 @@ ONLY      ?=
 reproduce: install
 	$(VENV)/bin/rcmac-campaign comparison --out $(REPRO_DIR) $(if $(ONLY),--only $(ONLY))
 
-# The earlier comparison at the paper's settings (docs/results.md#the-paper-s-settings-5-minutes-per-run):
+# The earlier comparison at the paper's settings (docs/results.md#the-papers-settings-5-minutes-per-run):
 # 3 seeds each, 5 minutes of training per run, about 105 min on 2 cores.
 PAPER_DIR     ?= results/reproduce
 REPRO_MINUTES ?= 5
