@@ -1,0 +1,146 @@
+"""Can a scripted hunter catch the evasive evader in A? Two that know its rule.
+
+In A neither scripted hunter team catches the evasive evader (docs/baselines.md: its break
+turn, across the hunter's line of approach near contact, makes a faster hunter overshoot),
+and the learned hunters catch it in 0-64% (docs/training.md#evasive-levers). This plays two
+hunters that use the evader's rule (rcmac.policies.EvasiveEvader), to show how far knowing
+it goes:
+
+- ``break_lead``: the intercept hunter, but within the break radius it aims where the evader
+  will be if it breaks: ``p_e + lead * v_e_max * t_go * (side + vert * sign(dz) z)``, with
+  ``side`` the unit component of ``p_e - p_h`` across the hunter's velocity (the evader's
+  break direction) and ``t_go = |p_e - p_h| / v_max``.
+- ``lookahead``: within ``radius`` of the evader, every one of the 27 corner-and-centre
+  actions (each component -1, 0 or 1) held for ``horizon`` steps, the evader's rule played
+  against it through the game's own kinematics (rcmac.envs.physics.kinematics_step); the
+  hunter takes the first action of the one that comes closest (the nearest point of each
+  step's path, as contact is decided); farther away, the intercept hunter.
+
+Writes ``bench/results/evasive_counter.json``: capture rate with its 95% Wilson interval,
+timeouts and mean steps to capture per hunter, ``--games`` games (500) at ``--jitter`` m (10;
+both players are deterministic, so at the fixed start every game is the same game).
+
+Usage::
+
+    python bench/evasive_counter.py [--games 500] [--jitter 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import time
+from pathlib import Path
+
+import torch
+
+from rcmac.envs.auv_hunt import AUVHuntEnv
+from rcmac.envs.physics import closest_approach, kinematics_step
+from rcmac.evaluation.evaluate import play_test_episodes
+from rcmac.evaluation.metrics import summarize, wilson_interval
+from rcmac.policies.scripted import EVADER_POLICIES, InterceptHunters, JointPolicy, velocity_of
+
+
+class BreakLeadHunter(InterceptHunters):
+    """The intercept hunter aiming at where the evasive evader's break takes it."""
+
+    def __init__(self, *args, lead: float = 0.5, vert: float = 0.5, break_radius: float = 25.0,
+                 evader_speed: float = 2.5, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.lead, self.vert = lead, vert
+        self.break_radius, self.evader_speed = break_radius, evader_speed
+
+    def aim_points(self, hunters, evader):
+        aim = super().aim_points(hunters, evader)
+        p_e, p_h = evader[..., :3], hunters[..., :3]
+        away = p_e - p_h
+        d = torch.linalg.vector_norm(away, dim=-1, keepdim=True)
+        v_h = velocity_of(hunters)
+        v_dir = v_h / torch.linalg.vector_norm(v_h, dim=-1, keepdim=True).clamp_min(1e-9)
+        side = away - (away * v_dir).sum(-1, keepdim=True) * v_dir
+        side = side / torch.linalg.vector_norm(side, dim=-1, keepdim=True).clamp_min(1e-9)
+        side = side + self.vert * torch.sign(away[..., 2:3]) * torch.tensor([0.0, 0.0, 1.0])
+        pred = p_e + self.lead * self.evader_speed * side * (d / self.limits.v_max)
+        return torch.where(d < self.break_radius, pred, aim)
+
+    def act(self, hunters, evader):
+        from rcmac.envs.steering import steer_towards
+
+        return steer_towards(hunters, self.aim_points(hunters, evader) - hunters[..., :3],
+                             self.limits)
+
+
+class LookaheadHunter(InterceptHunters):
+    """Near the evader, the constant action whose ``horizon`` steps against the evader's
+    rule come closest to it; farther away, the intercept hunter."""
+
+    def __init__(self, *args, model=None, horizon: int = 3, radius: float = 15.0, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.model, self.horizon, self.radius = model, horizon, radius
+        self.candidates = torch.tensor(list(itertools.product((-1.0, 0.0, 1.0), repeat=3)))
+
+    def _step(self, eta, action, limits):
+        out = kinematics_step(eta.movedim(-1, 0), action.movedim(-1, 0), v_max=limits.v_max,
+                              w_max=limits.w_max, dt=limits.dt, box=tuple(self.box.tolist()),
+                              action_scale=(limits.du_max, limits.dw_max, limits.dpsi_max))
+        return out.movedim(0, -1)
+
+    def act(self, hunters, evader):
+        base = super().act(hunters, evader)  # [..., 1, 3]
+        c = self.candidates.shape[0]
+        h = hunters.unsqueeze(-3).expand(*hunters.shape[:-2], c, *hunters.shape[-2:])
+        e = evader.unsqueeze(-3).expand(*evader.shape[:-2], c, *evader.shape[-2:])
+        a_h = self.candidates.view(c, 1, 3).expand_as(h[..., :3]).to(h)
+        nearest = torch.full(h.shape[:-2], float("inf"))
+        for t in range(self.horizon):
+            a_e = self.model.act(h, e)
+            h2, e2 = self._step(h, a_h, self.limits), self._step(e, a_e, self.model.limits)
+            d = closest_approach(*(x[..., 0, :3].movedim(-1, 0) for x in (h, h2, e, e2)))
+            nearest = torch.minimum(nearest, d + 0.01 * t)  # sooner breaks a tie
+            h, e = h2, e2
+        pick = self.candidates[nearest.argmin(-1)].unsqueeze(-2).to(base)
+        dist = torch.linalg.vector_norm(evader[..., :3] - hunters[..., :3], dim=-1, keepdim=True)
+        return torch.where(dist < self.radius, pick, base)
+
+
+def play(name: str, games: int, jitter: float) -> dict:
+    env = AUVHuntEnv("A", num_envs=games, seed=0, start_jitter=jitter)
+    evader = EVADER_POLICIES["evasive"].from_env(env)
+    hunters = {"intercept": lambda: InterceptHunters.from_env(env),
+               "break_lead": lambda: BreakLeadHunter.from_env(env),
+               "lookahead": lambda: LookaheadHunter.from_env(env, model=evader)}[name]()
+    t0 = time.time()
+    eps, _ = play_test_episodes(env, JointPolicy({"hunters": hunters, "evader": evader}),
+                                record=0)
+    s = summarize(eps)
+    n = len(eps)
+    lo, hi = wilson_interval(round(s["capture_rate"] * n), n)
+    return {"hunters": name, "games": n, "start_jitter": jitter,
+            "capture_rate": s["capture_rate"], "ci95": [lo, hi],
+            "timeout_rate": s["timeout_rate"], "mean_steps_to_capture": s["mean_steps_to_capture"],
+            "seconds": round(time.time() - t0, 1)}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--games", type=int, default=500)
+    p.add_argument("--jitter", type=float, default=10.0)
+    p.add_argument("--out", default="bench/results/evasive_counter.json")
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    rows = []
+    for name in ("intercept", "break_lead", "lookahead"):
+        rows.append(play(name, args.games, args.jitter))
+        r = rows[-1]
+        print(f"{name:<11s} {100 * r['capture_rate']:5.1f}% [{100 * r['ci95'][0]:.1f}, "
+              f"{100 * r['ci95'][1]:.1f}]  timeouts {100 * r['timeout_rate']:.1f}%  "
+              f"({r['seconds']:.0f} s)", flush=True)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps({"scenario": "A", "evader": "evasive", "rows": rows},
+                                         indent=2))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
