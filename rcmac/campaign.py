@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import functools
 import itertools
+import json
 import os
 import shlex
 import signal
@@ -606,7 +607,61 @@ def run_campaign(campaign: Campaign, jobs: int | None = None,
     return len(pool.failed)
 
 
-def print_status(campaign: Campaign) -> dict[str, int]:
+def _training_minutes(folder: Path) -> float | None:
+    """A finished run's minutes of training (``eval/summary.json``)."""
+    try:
+        return float(json.loads((folder / "eval" / "summary.json").read_text())
+                     ["training_wall_time_s"]) / 60
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _done_share(folder: Path) -> float:
+    """The share of its frame budget a run has trained so far (0 if unknown)."""
+    try:
+        lines = (folder / "metrics" / "train.csv").read_text().splitlines()
+        frames = float(dict(zip(lines[0].split(","), lines[-1].split(","),
+                                strict=False))["frames"])
+        budget = yaml.safe_load((folder / "config.yaml").read_text())["train"]["max_frames"]
+        return min(max(frames / float(budget), 0.0), 1.0)
+    except (OSError, IndexError, KeyError, ValueError, TypeError, yaml.YAMLError):
+        return 0.0
+
+
+def estimate(rows: list[tuple[RunSpec, str, str]], jobs: int) -> list[str]:
+    """How long the runs still to go will train, per scenario: each run's training minutes
+    read from the finished runs of its scenario and algorithm (of its scenario where its
+    algorithm has none), the part an interrupted run has done taken off, the sum shared by
+    ``jobs`` runs at once. A scenario without a finished run is not estimated. Training
+    only: each run's test games and panel come on top. Shown by ``--status``."""
+    took: dict[tuple[str, str], list[float]] = {}
+    for r, s, _ in rows:
+        m = _training_minutes(r.folder) if s == FINISHED else None
+        if m is not None:
+            took.setdefault((r.scenario, r.algorithm), []).append(m)
+    lines = []
+    for scen in dict.fromkeys(r.scenario for r, _, _ in rows):
+        left = [(r, s) for r, s, _ in rows if r.scenario == scen and s != FINISHED]
+        if not left:
+            continue
+        own = [m for (sc, _), ms in took.items() if sc == scen for m in ms]
+        to_go = f"{len(left)} run{'s' if len(left) > 1 else ''} to go"
+        if not own:
+            lines.append(f"{scen}: {to_go}; none finished yet, so no estimate")
+            continue
+        total = 0.0
+        for r, s in left:
+            ms = took.get((scen, r.algorithm)) or own
+            done = _done_share(r.folder) if s in (INTERRUPTED, RUNNING) else 0.0
+            total += sum(ms) / len(ms) * (1.0 - done)
+        lines.append(f"{scen}: {to_go}, about {total / 60:.1f} h of training, "
+                     f"{total / 60 / max(jobs, 1):.1f} h at {jobs} at once (from the "
+                     f"{len(own)} finished runs' {min(own):.0f}-{max(own):.0f} min; test "
+                     "games on top)")
+    return lines
+
+
+def print_status(campaign: Campaign, jobs: int | None = None) -> dict[str, int]:
     rows = status(campaign)
     width = max(len(r.name) for r, _, _ in rows)
     counts: dict[str, int] = {}
@@ -615,6 +670,8 @@ def print_status(campaign: Campaign) -> dict[str, int]:
         print(f"{r.index:3d}  {r.name:<{width}s}  {s:<11s}  {prog}")
     print(", ".join(f"{n} {s}" for s, n in counts.items()) + f" of {len(rows)} runs "
           f"in {campaign.out}")
+    for line in estimate(rows, jobs or campaign.jobs):
+        print(f"  {line}")
     return counts
 
 
@@ -669,7 +726,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _dispatch(args: argparse.Namespace, campaign: Campaign) -> int:
     if args.status:
-        print_status(campaign)
+        print_status(campaign, args.jobs)
         return 0
     if args.list:
         for r in campaign.runs:

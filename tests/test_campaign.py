@@ -217,6 +217,36 @@ def test_a_killed_campaign_resumes_its_runs_and_skips_finished_ones(tmp_path):
     assert md.startswith("# Results: 2 runs under") and "## Tournament" in md
 
 
+def test_status_estimates_the_training_still_to_go_from_the_finished_runs(tmp_path):
+    from rcmac.campaign import RUNNING, RunSpec, estimate
+
+    def run(i, scen, algo, state, minutes=None, frames=None):
+        folder = tmp_path / scen / algo / f"seed{i}"
+        if minutes is not None:  # finished: its training time
+            (folder / "eval").mkdir(parents=True)
+            (folder / "eval" / "summary.json").write_text(
+                json.dumps({"training_wall_time_s": 60.0 * minutes}))
+        if frames is not None:  # under way: its last log row and its budget
+            (folder / "metrics").mkdir(parents=True)
+            (folder / "metrics" / "train.csv").write_text(f"frames,elapsed_s\n{frames},60\n")
+            (folder / "config.yaml").write_text("train: {max_frames: 1000}\n")
+        return (RunSpec(i, scen, algo, i, (), folder), state, "")
+
+    rows = [run(0, "a", "rcmac", FINISHED, minutes=30), run(1, "a", "rcmac", FINISHED, minutes=50),
+            run(2, "a", "masac", FINISHED, minutes=20),
+            run(3, "a", "rcmac", INTERRUPTED, frames=250),  # 3/4 of rcmac's 40 min to go
+            run(4, "a", "masac", RUNNING, frames=500),      # half of masac's 20
+            run(5, "a", "maddpg", TODO),                    # none of its own: a's 33.3 min
+            run(6, "c", "rcmac", TODO)]
+    lines = estimate(rows, jobs=2)
+    want = (30 + 10 + (30 + 50 + 20) / 3) / 60  # h
+    assert lines[0].startswith(f"a: 3 runs to go, about {want:.1f} h of training, "
+                               f"{want / 2:.1f} h at 2 at once")
+    assert "3 finished runs' 20-50 min" in lines[0]
+    assert lines[1] == "c: 1 run to go; none finished yet, so no estimate"
+    assert estimate([r for r in rows if r[1] == FINISHED], jobs=2) == []  # nothing to go
+
+
 def test_iqm_is_the_mean_of_the_middle_half():
     assert iqm([0, 1, 2, 3, 4, 5, 6, 100]) == pytest.approx(3.5)  # 2, 3, 4, 5
     agg = iqm_ci([[0.1, 0.2, 0.3, 0.9], [0.5, 0.6, 0.7]])
