@@ -436,7 +436,7 @@ def restore(campaign: Campaign, src: Path, refused: list[str] | None = None) -> 
     """Put archived runs back into the campaign's folder where it has none of them (an
     archived run is finished: the next call skips it) and the archived tournaments where it
     has none (:func:`rcmac.tournament.play_tournament` reads one back only if it was played
-    on the same runs); returns the runs restored. An archived run of another experiment than
+    on the same policies); returns the runs restored. An archived run of another experiment than
     the file's (:func:`differences`) is left out, with why in ``refused``."""
     import shutil
 
@@ -617,15 +617,23 @@ def _training_minutes(folder: Path) -> float | None:
 
 
 def _done_share(folder: Path) -> float:
-    """The share of its frame budget a run has trained so far (0 if unknown)."""
+    """The share of its budget (frames, or minutes) a run has trained so far (0 if
+    unknown)."""
     try:
         lines = (folder / "metrics" / "train.csv").read_text().splitlines()
-        frames = float(dict(zip(lines[0].split(","), lines[-1].split(","),
-                                strict=False))["frames"])
-        budget = yaml.safe_load((folder / "config.yaml").read_text())["train"]["max_frames"]
-        return min(max(frames / float(budget), 0.0), 1.0)
+        row = dict(zip(lines[0].split(","), lines[-1].split(","), strict=False))
+        train = yaml.safe_load((folder / "config.yaml").read_text())["train"]
+        if train.get("max_frames"):
+            share = float(row["frames"]) / float(train["max_frames"])
+        else:  # a budget of minutes (or of episodes: not estimated, 0)
+            share = float(row["elapsed_s"]) / (60.0 * float(train["max_minutes"]))
+        return min(max(share, 0.0), 1.0)
     except (OSError, IndexError, KeyError, ValueError, TypeError, yaml.YAMLError):
         return 0.0
+
+
+def _hours(minutes: float) -> str:
+    return f"{minutes / 60:.1f} h" if minutes >= 60 else f"{minutes:.0f} min"
 
 
 def estimate(rows: list[tuple[RunSpec, str, str]], jobs: int) -> list[str]:
@@ -649,15 +657,17 @@ def estimate(rows: list[tuple[RunSpec, str, str]], jobs: int) -> list[str]:
         if not own:
             lines.append(f"{scen}: {to_go}; none finished yet, so no estimate")
             continue
-        total = 0.0
+        total = longest = 0.0
         for r, s in left:
             ms = took.get((scen, r.algorithm)) or own
             done = _done_share(r.folder) if s in (INTERRUPTED, RUNNING) else 0.0
             total += sum(ms) / len(ms) * (1.0 - done)
-        lines.append(f"{scen}: {to_go}, about {total / 60:.1f} h of training, "
-                     f"{total / 60 / max(jobs, 1):.1f} h at {jobs} at once (from the "
-                     f"{len(own)} finished runs' {min(own):.0f}-{max(own):.0f} min; test "
-                     "games on top)")
+            longest = max(longest, sum(ms) / len(ms) * (1.0 - done))
+        at_once = min(max(jobs, 1), len(left))  # a run is not shared between jobs
+        wall = max(total / at_once, longest)
+        lines.append(f"{scen}: {to_go}, about {_hours(total)} of training, {_hours(wall)} "
+                     f"at {at_once} at once (from the {len(own)} finished runs' "
+                     f"{min(own):.0f}-{max(own):.0f} min; test games on top)")
     return lines
 
 
@@ -772,7 +782,7 @@ def _dispatch(args: argparse.Namespace, campaign: Campaign) -> int:
     only = set(args.only) if args.only else None
     failed = run_campaign(campaign, args.jobs, only, args.set_aside)
     print(f"campaign {campaign.name}: {(time.time() - t0) / 60:.1f} min in this sitting")
-    counts = print_status(campaign)
+    counts = print_status(campaign, args.jobs)
     if failed < 0:
         return 130
     if not args.no_report and counts.get(FINISHED, 0):

@@ -16,7 +16,7 @@ no later than it; runs keep one a minute).
 
 Each result is written to ``OUT/<scenario>/tournament/<budget>/`` (crossplay.csv, .json,
 .png from cross-play, and tournament.json, algorithms.png); a tournament already played on
-the same runs is read back instead of played again.
+the same policies (the same checkpoints' bytes) is read back instead of played again.
 """
 
 from __future__ import annotations
@@ -144,6 +144,23 @@ def plot_algorithms(summary: dict, path: Path, title: str) -> Path:
                            title, path, text=text, cell=(1.3, 0.6), fontsize=8)
 
 
+def _fingerprint(spec: str, root: Path) -> str:
+    """A source as the tournament's key holds it: a scripted player by name, a checkpoint by
+    its path under the campaign's folder and a hash of its bytes, so that a tournament is
+    read back (after ``rcmac-campaign --restore``, under another spelling of the folder)
+    only when it was played on these very policies."""
+    import hashlib
+
+    path = Path(spec)
+    if not path.is_file():
+        return spec
+    try:
+        where = path.resolve().relative_to(Path(root).resolve()).as_posix()
+    except ValueError:
+        where = path.as_posix()
+    return f"{where}@{hashlib.sha256(path.read_bytes()).hexdigest()[:16]}"
+
+
 def play_tournament(campaign, scenario: str, budget: str = "final", games: int | None = None,
                     start_jitter: float | None = None) -> Path | None:
     """Play (or read back) one scenario's tournament; the path of its tournament.json."""
@@ -160,7 +177,8 @@ def play_tournament(campaign, scenario: str, budget: str = "final", games: int |
         return None
     out = campaign.out / scenario / "tournament" / budget
     done = out / "tournament.json"
-    key = {"hunters": [s for *_, s in hunters], "evaders": [s for *_, s in evaders],
+    key = {"hunters": [_fingerprint(s, campaign.out) for *_, s in hunters],
+           "evaders": [_fingerprint(s, campaign.out) for *_, s in evaders],
            "games": games, "start_jitter": jitter}
     if done.exists():
         old = json.loads(done.read_text())

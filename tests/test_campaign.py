@@ -215,6 +215,18 @@ def test_a_killed_campaign_resumes_its_runs_and_skips_finished_ones(tmp_path):
     assert (fresh.out / "a" / "tournament" / "final" / "crossplay.csv").exists()
     md = write_report(tmp_path / "fresh").read_text()
     assert md.startswith("# Results: 2 runs under") and "## Tournament" in md
+    # ... and is read back there (the same policies under another folder), not played again,
+    played = fresh.out / "a" / "tournament" / "final" / "tournament.json"
+    mtime = played.stat().st_mtime_ns
+    assert write_tournaments(fresh, budgets=("final",)) == [played]
+    assert played.stat().st_mtime_ns == mtime
+    # ... until one of its runs holds other policies
+    import shutil
+
+    shutil.copy2(fresh.runs[0].folder / "checkpoints" / "final.pt",
+                 fresh.runs[1].folder / "checkpoints" / "final.pt")
+    assert write_tournaments(fresh, budgets=("final",)) == [played]
+    assert played.stat().st_mtime_ns != mtime
 
 
 def test_status_estimates_the_training_still_to_go_from_the_finished_runs(tmp_path):
@@ -239,12 +251,15 @@ def test_status_estimates_the_training_still_to_go_from_the_finished_runs(tmp_pa
             run(5, "a", "maddpg", TODO),                    # none of its own: a's 33.3 min
             run(6, "c", "rcmac", TODO)]
     lines = estimate(rows, jobs=2)
-    want = (30 + 10 + (30 + 50 + 20) / 3) / 60  # h
-    assert lines[0].startswith(f"a: 3 runs to go, about {want:.1f} h of training, "
-                               f"{want / 2:.1f} h at 2 at once")
+    want = 30 + 10 + (30 + 50 + 20) / 3  # min
+    assert lines[0].startswith(f"a: 3 runs to go, about {want / 60:.1f} h of training, "
+                               f"{want / 2:.0f} min at 2 at once")
     assert "3 finished runs' 20-50 min" in lines[0]
     assert lines[1] == "c: 1 run to go; none finished yet, so no estimate"
     assert estimate([r for r in rows if r[1] == FINISHED], jobs=2) == []  # nothing to go
+    # one run left is not shared by two jobs: its own 30 min, not 15
+    one = estimate([*rows[:3], run(7, "a", "rcmac", INTERRUPTED, frames=250)], jobs=4)
+    assert one[0].startswith("a: 1 run to go, about 30 min of training, 30 min at 1 at once")
 
 
 def test_iqm_is_the_mean_of_the_middle_half():

@@ -17,8 +17,9 @@ def _slug(heading: str) -> str:
 
 def _anchors(page: Path) -> set[str]:
     text = page.read_text()
-    return (set(re.findall(r'<a id="([^"]+)"', text))
-            | {_slug(h) for h in re.findall(r"^#+ (.*)$", text, re.M)})
+    prose = re.sub(r"^```.*?^```", "", text, flags=re.M | re.S)  # a "# comment" in a code
+    return (set(re.findall(r'<a id="([^"]+)"', text))          # block is no heading
+            | {_slug(h) for h in re.findall(r"^#+ (.*)$", prose, re.M)})
 
 
 def _broken(root: Path = ROOT) -> list[str]:
@@ -43,7 +44,7 @@ def _broken(root: Path = ROOT) -> list[str]:
                *root.glob("rcmac/**/*.yaml"), *root.glob("bench/*.py"), *docs.glob("*.md"),
                root / "README.md", root / "Makefile"]
     for f in [f for f in sources if f.exists()]:  # references in code: docs/page.md#anchor
-        for m in re.finditer(r"docs/(\w+\.md)(?:#([\w\-]+))?", f.read_text()):
+        for m in re.finditer(r"docs/([\w\-]+\.md)(?:#([\w\-]+))?", f.read_text()):
             check(f, docs / m.group(1), m.group(2), m.group(0))
     return bad
 
@@ -56,7 +57,8 @@ def test_every_link_to_a_docs_page_resolves():
 def test_the_checker_finds_a_missing_anchor_and_a_missing_page(tmp_path):
     assert _slug("The paper's settings: 5 minutes per run") == "the-papers-settings-5-minutes-per-run"
     (tmp_path / "docs").mkdir()
-    (tmp_path / "docs" / "game.md").write_text('# The game\n\n<a id="capture"></a>\n\n## Two words\n')
+    (tmp_path / "docs" / "game.md").write_text('# The game\n\n<a id="capture"></a>\n\n## Two words\n'
+                                               '```bash\n# a comment, no heading\n```\n')
     assert _anchors(tmp_path / "docs" / "game.md") == {"the-game", "capture", "two-words"}
     (tmp_path / "README.md").write_text("[ok](docs/game.md#capture) [ok](docs/game.md#two-words)\n"
                                         "[bad](docs/game.md#captured) [gone](docs/rules.md)\n")
