@@ -64,12 +64,6 @@ class BreakLeadHunter(InterceptHunters):
         pred = p_e + self.lead * self.evader_speed * side * (d / self.limits.v_max)
         return torch.where(d < self.break_radius, pred, aim)
 
-    def act(self, hunters, evader):
-        from rcmac.envs.steering import steer_towards
-
-        return steer_towards(hunters, self.aim_points(hunters, evader) - hunters[..., :3],
-                             self.limits)
-
 
 class LookaheadHunter(InterceptHunters):
     """Near the evader, the constant action whose ``horizon`` steps against the evader's

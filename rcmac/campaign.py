@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import functools
 import itertools
-import json
 import os
 import shlex
 import signal
@@ -312,22 +311,32 @@ def differences(run: RunSpec, folder: Path | None = None) -> list[str]:
     return lines
 
 
+def _last_row(folder: Path) -> dict[str, str] | None:
+    """A run's last row of ``metrics/train.csv`` (None: no row yet)."""
+    try:
+        lines = (folder / "metrics" / "train.csv").read_text().splitlines()
+        return dict(zip(lines[0].split(","), lines[-1].split(","), strict=False))
+    except (IndexError, OSError):
+        return None
+
+
+def _budget(folder: Path) -> dict:
+    """A run's ``train`` section of ``config.yaml`` (empty if unreadable)."""
+    try:
+        train = yaml.safe_load((folder / "config.yaml").read_text())["train"]
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return {}
+    return train if isinstance(train, dict) else {}
+
+
 def _progress(folder: Path) -> str:
     """How far a run has got: frames of its budget and minutes, from its last log row."""
-    log = folder / "metrics" / "train.csv"
-    if not log.exists():
-        return ""
+    row = _last_row(folder)
     try:
-        lines = log.read_text().splitlines()
-        row = dict(zip(lines[0].split(","), lines[-1].split(","), strict=False))
         frames, minutes = float(row["frames"]), float(row.get("elapsed_s", "nan")) / 60
-    except (IndexError, KeyError, ValueError, OSError):
+    except (TypeError, KeyError, ValueError):
         return ""
-    budget = None
-    try:
-        budget = yaml.safe_load((folder / "config.yaml").read_text())["train"]["max_frames"]
-    except (OSError, KeyError, TypeError, yaml.YAMLError):
-        pass
+    budget = _budget(folder).get("max_frames")
     of = f" of {budget:,} ({frames / budget:.0%})" if isinstance(budget, int) and budget else ""
     return f"{frames:,.0f}{of} frames, {minutes:.1f} min"
 
@@ -607,28 +616,17 @@ def run_campaign(campaign: Campaign, jobs: int | None = None,
     return len(pool.failed)
 
 
-def _training_minutes(folder: Path) -> float | None:
-    """A finished run's minutes of training (``eval/summary.json``)."""
-    try:
-        return float(json.loads((folder / "eval" / "summary.json").read_text())
-                     ["training_wall_time_s"]) / 60
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-
-
 def _done_share(folder: Path) -> float:
     """The share of its budget (frames, or minutes) a run has trained so far (0 if
     unknown)."""
+    row, train = _last_row(folder), _budget(folder)
     try:
-        lines = (folder / "metrics" / "train.csv").read_text().splitlines()
-        row = dict(zip(lines[0].split(","), lines[-1].split(","), strict=False))
-        train = yaml.safe_load((folder / "config.yaml").read_text())["train"]
         if train.get("max_frames"):
             share = float(row["frames"]) / float(train["max_frames"])
         else:  # a budget of minutes (or of episodes: not estimated, 0)
             share = float(row["elapsed_s"]) / (60.0 * float(train["max_minutes"]))
         return min(max(share, 0.0), 1.0)
-    except (OSError, IndexError, KeyError, ValueError, TypeError, yaml.YAMLError):
+    except (TypeError, KeyError, ValueError):
         return 0.0
 
 
@@ -642,11 +640,13 @@ def estimate(rows: list[tuple[RunSpec, str, str]], jobs: int) -> list[str]:
     algorithm has none), the part an interrupted run has done taken off, the sum shared by
     ``jobs`` runs at once. A scenario without a finished run is not estimated. Training
     only: each run's test games and panel come on top. Shown by ``--status``."""
+    from rcmac.tournament import training_seconds
+
     took: dict[tuple[str, str], list[float]] = {}
     for r, s, _ in rows:
-        m = _training_minutes(r.folder) if s == FINISHED else None
-        if m is not None:
-            took.setdefault((r.scenario, r.algorithm), []).append(m)
+        t = training_seconds(r.folder) if s == FINISHED else None
+        if t is not None:
+            took.setdefault((r.scenario, r.algorithm), []).append(t / 60)
     lines = []
     for scen in dict.fromkeys(r.scenario for r, _, _ in rows):
         left = [(r, s) for r, s, _ in rows if r.scenario == scen and s != FINISHED]
@@ -661,8 +661,8 @@ def estimate(rows: list[tuple[RunSpec, str, str]], jobs: int) -> list[str]:
         for r, s in left:
             ms = took.get((scen, r.algorithm)) or own
             done = _done_share(r.folder) if s in (INTERRUPTED, RUNNING) else 0.0
-            total += sum(ms) / len(ms) * (1.0 - done)
-            longest = max(longest, sum(ms) / len(ms) * (1.0 - done))
+            minutes = sum(ms) / len(ms) * (1.0 - done)
+            total, longest = total + minutes, max(longest, minutes)
         at_once = min(max(jobs, 1), len(left))  # a run is not shared between jobs
         wall = max(total / at_once, longest)
         lines.append(f"{scen}: {to_go}, about {_hours(total)} of training, {_hours(wall)} "

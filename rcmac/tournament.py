@@ -51,7 +51,8 @@ def snapshot_at(folder: Path, group: str, seconds: float) -> Path | None:
     return best
 
 
-def _wall_time(folder: Path) -> float | None:
+def training_seconds(folder: Path) -> float | None:
+    """A finished run's seconds of training (``eval/summary.json``), None if unknown."""
     try:
         return float(json.loads((folder / "eval" / "summary.json").read_text())
                      ["training_wall_time_s"])
@@ -65,7 +66,7 @@ def sources(runs, budget: str) -> tuple[list, list, dict]:
     if budget == "final":
         picks = {r: (str(r.folder / "checkpoints" / "final.pt"),) * 2 for r in runs}
     else:
-        times = {r: _wall_time(r.folder) for r in runs}
+        times = {r: training_seconds(r.folder) for r in runs}
         t = min(v for v in times.values() if v is not None)
         notes["wall_time_s"] = t
         picks, left_out = {}, []
