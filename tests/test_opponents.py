@@ -404,3 +404,28 @@ def test_the_panel_every_n_batches_comes_at_the_same_frames_whatever_the_load(tm
         3 * per_batch * (k + 1) for k in range(batches // 3)]
     with pytest.raises(ValueError, match="panel_every_batches=0"):
         TrainConfig(panel_every_batches=0)
+
+
+def test_group_updates_give_each_group_its_own_number_of_steps(tmp_path, monkeypatch):
+    """``train.group_updates.<group>=N``: that group takes N gradient steps per collected
+    batch, the others ``train.updates_per_batch``; a group at 0 does not learn."""
+    from rcmac.training.trainer import Trainer
+
+    def steps(*overrides):
+        trainer = Trainer(compose_cfg(tmp_path / f"run{len(list(tmp_path.iterdir()))}",
+                                      "train.max_frames=1000",
+                                      "train.updates_per_batch=2", *overrides))
+        calls = []
+        for g in trainer.algos:
+            monkeypatch.setattr(trainer.buffers[g], "sample", lambda: "batch")
+            monkeypatch.setattr(trainer.algos[g], "update",
+                                lambda batch, g=g, **kw: calls.append(g) or {})
+        before = trainer.counters["updates"]
+        trainer._updates(trainer.cfg.train.updates_per_batch)
+        rounds = trainer.counters["updates"] - before
+        trainer.release_run_dir()
+        return {g: calls.count(g) for g in ("hunters", "evader")}, rounds
+
+    assert steps() == ({"hunters": 2, "evader": 2}, 2)
+    assert steps("+train.group_updates.evader=5") == ({"hunters": 2, "evader": 5}, 5)
+    assert steps("+train.group_updates.hunters=0") == ({"hunters": 0, "evader": 2}, 2)

@@ -3,7 +3,7 @@ at the scenario's own start and at jittered starts, all in one batched env per s
 
 A learning curve against the co-trained opponent says little (a pair can look perfect
 against each other and lose to anything else); this one cannot be gamed by an opponent's
-weakness. The trainer runs it every ``train.panel_every_min`` minutes (``metrics/panel.csv``,
+weakness. The trainer runs it every ``train.panel_every_min`` minutes (``metrics/panel.jsonl``,
 ``best.pt``), and ``rcmac-train`` after training (``eval/panel.json``).
 """
 

@@ -212,7 +212,7 @@ class TrainConfig:
     # per game parameter: {start, until} (CurriculumConfig), e.g.
     # {capture_contact_radius: {start: 5, until: 0.5}}; keys: AUVHuntEnv.STAGE_KEYS
     curriculum: dict[str, Any] = field(default_factory=dict)
-    # --- fixed-opponent panel during training (metrics/panel.csv, checkpoints/best.pt)
+    # --- fixed-opponent panel during training (metrics/panel.jsonl, checkpoints/best.pt)
     panel_every_min: float | None = None
     panel_every_batches: int | None = None  # ... or every this many collected batches
     panel_episodes: int = 50  # games per scripted opponent and start
