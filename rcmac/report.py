@@ -715,18 +715,23 @@ def paper_claims(runs: list[Run], tournaments: dict[str, dict[str, dict]],
         out.append((f"{s}: RCMAC's first capture in training at episode {paper}",
                     f"episodes {seeds_text(vals, '{:.0f}')} ({len(vals)} of {n} seeds)",
                     verdict))
-    # RCMAC above MADDPG: the tournament's hunters against the other algorithms' evaders
+    # RCMAC above MADDPG: the tournament's hunters, both against the same evaders (those of
+    # the other algorithms, rcmac.tournament.common_opponent_scores)
+    from rcmac.tournament import common_opponent_scores
+
     t = tournaments.get("final", {})
-    name = "hunters vs other algorithms' evaders"
-    scores = tournament_scores(t).get(name, {}) if t else {}
     for s in scen:
-        x, y = scores.get(reference, {}).get(s, []), scores.get(baseline, {}).get(s, [])
+        x = y = []
+        if s in t and "crossplay" in t[s]:
+            common, against = common_opponent_scores(t[s], reference, baseline)
+            x, y = common[reference], common[baseline]
         if not x or not y:
             source = "test captures against the co-trained evader"
             x = per_seed(reference, s, METRICS["capture_rate"][0])
             y = per_seed(baseline, s, METRICS["capture_rate"][0])
         else:
-            source = "tournament: hunters against the other algorithms' evaders"
+            source = (f"tournament: both algorithms' hunters against the evaders of "
+                      f"{', '.join(against)}")
         p = probability_of_improvement([x], [y])
         out.append((f"{s}: RCMAC's hunters capture more than MADDPG's",
                     f"{source}: RCMAC {seeds_text(x, '{:.0%}')} (IQM {iqm(x):.0%}) vs MADDPG "

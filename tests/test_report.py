@@ -181,3 +181,36 @@ def test_each_runs_test_panel_is_in_the_runs_table(tmp_path):
     assert ("| hunters vs straight | hunters vs evasive | evader vs intercept |" in runs)
     assert "| 100.0% (100.0%) | 13.4% (0.6%) | 100.0% (90.0%) |" in runs  # final (best)
     assert "| maddpg | A | 0 | 50.0% | 50.0% | 120 | | | |" in runs
+
+
+def test_the_capture_claim_scores_both_algorithms_against_the_same_evaders(tmp_path):
+    """MADDPG's evaders are the hardest to catch: "the other algorithms' evaders" would score
+    RCMAC's hunters against them and MADDPG's not, so the claim reads the third algorithm's
+    evaders, which both meet."""
+    from rcmac.report import find_runs, paper_claims
+    from rcmac.tournament import common_opponent_scores
+
+    for i in range(3):
+        fake_run(tmp_path, f"r{i}", "rcmac", "A", i, capture=1.0)
+        fake_run(tmp_path, f"m{i}", "maddpg", "A", i, capture=1.0)
+    algos = ("rcmac", "maddpg", "masac")
+    caught = {("rcmac", "rcmac"): 1.0, ("rcmac", "maddpg"): 0.5, ("rcmac", "masac"): 0.9,
+              ("maddpg", "rcmac"): 1.0, ("maddpg", "maddpg"): 0.5, ("maddpg", "masac"): 0.6,
+              ("masac", "rcmac"): 1.0, ("masac", "maddpg"): 0.5, ("masac", "masac"): 0.8}
+    labels = [f"{a}/seed{i}" for a in algos for i in range(3)]
+    matrix = [[caught[h.split("/")[0], e.split("/")[0]] for e in labels] + [1.0]
+              for h in labels]
+    t = {"crossplay": {"hunters": labels, "evaders": [*labels, "scripted straight"],
+                       "capture_rate": matrix}}
+    common, against = common_opponent_scores(t, "rcmac", "maddpg")
+    assert against == ["masac"]
+    assert common == {"rcmac": [0.9] * 3, "maddpg": [0.6] * 3}
+    claims = {c: (m, v) for c, m, v in paper_claims(find_runs(tmp_path), {"final": {"A": t}})}
+    measured, verdict = claims["A: RCMAC's hunters capture more than MADDPG's"]
+    assert verdict == "**reproduced**" and "evaders of masac" in measured
+    # with two algorithms alone, both are scored against every learned evader
+    two = [j for j, lab in enumerate(labels) if not lab.startswith("masac")]
+    t2 = {"crossplay": {"hunters": [labels[j] for j in two], "evaders": [labels[j] for j in two],
+                        "capture_rate": [[matrix[i][j] for j in two] for i in two]}}
+    common, against = common_opponent_scores(t2, "rcmac", "maddpg")
+    assert against == ["maddpg", "rcmac"] and common["rcmac"] == [0.75] * 3
