@@ -1,5 +1,8 @@
 """rcmac-crossplay: the capture matrix of hunter sources against evader sources."""
 
+import csv
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -42,6 +45,21 @@ def test_crossplay_writes_the_matrix_and_its_summaries(runs, tmp_path, capsys):
     assert res["capture_rate"][0][1] == 1.0  # intercept always catches the straight evader
     assert 0.0 <= res["game_value"] <= 1.0
     assert "game value" in capsys.readouterr().out
+    # the summaries are read off the matrix the CSV holds: rows [snapshot, final, intercept],
+    # columns [final, straight]; final-vs-final is the last learned row against the last
+    # learned column
+    written = json.loads((out / "crossplay.json").read_text())
+    m = np.asarray(written["capture_rate"])
+    with (out / "crossplay.csv").open() as f:
+        rows = list(csv.reader(f))
+    assert rows[0][1:] == written["evaders"] and len(rows) == 1 + len(written["hunters"])
+    assert np.allclose([[float(v) for v in r[1:]] for r in rows[1:]], m, atol=1e-4)
+    assert written["final_vs_final"] == m[1, 0]
+    assert np.allclose(written["hunters_mean"], m.mean(1))
+    assert np.allclose(written["hunters_worst"], m.min(1))
+    assert np.allclose(written["evaders_mean_caught"], m.mean(0))
+    assert np.allclose(written["evaders_worst_caught"], m.max(0))
+    assert np.isclose(sum(written["hunters_mixture"]), 1.0)
 
 
 def test_crossplay_refuses_players_of_different_games(runs, capsys):
