@@ -734,8 +734,8 @@ def paper_claims(runs: list[Run], tournaments: dict[str, dict[str, dict]],
                       f"{', '.join(against)}")
         p = probability_of_improvement([x], [y])
         out.append((f"{s}: RCMAC's hunters capture more than MADDPG's",
-                    f"{source}: RCMAC {seeds_text(x, '{:.0%}')} (IQM {iqm(x):.0%}) vs MADDPG "
-                    f"{seeds_text(y, '{:.0%}')} (IQM {iqm(y):.0%}); P(RCMAC > MADDPG) "
+                    f"{source}: RCMAC {seeds_text(x, '{:.1%}')} (IQM {iqm(x):.1%}) vs MADDPG "
+                    f"{seeds_text(y, '{:.1%}')} (IQM {iqm(y):.1%}); P(RCMAC > MADDPG) "
                     f"{p.format('{:.2f}')}" if x and y else "no runs to compare",
                     _verdict(p) if x and y else "undecided (no runs)"))
     # fewer steps to capture in C
