@@ -133,29 +133,6 @@ def summarize(result: dict, hunters: list, evaders: list) -> dict:
             "run_scores": dict(scores)}
 
 
-def common_opponent_scores(tournament: dict, a: str, b: str) -> tuple[dict, list[str]]:
-    """The hunters of each run of algorithms ``a`` and ``b`` scored against the same evaders:
-    the learned evaders of every other algorithm (each run's mean capture rate over them),
-    so that neither meets its own evaders, nor only the other's; all learned evaders where
-    no third algorithm played. ``({a: [per seed], b: [...]}, the evaders' algorithms)``.
-
-    A run's "other algorithms' evaders" differ between algorithms (RCMAC's hunters meet
-    MADDPG's evaders and MADDPG's do not), which tilts a comparison of two of them towards
-    the one whose own evaders are the hardest to catch."""
-    cp = tournament["crossplay"]
-    m = np.asarray(cp["capture_rate"])
-    algo = [lab.split("/")[0] if not lab.startswith("scripted") else None
-            for lab in cp["evaders"]]
-    third = [j for j, x in enumerate(algo) if x is not None and x not in (a, b)]
-    cols = third or [j for j, x in enumerate(algo) if x is not None]
-    out = {a: [], b: []}
-    for i, lab in enumerate(cp["hunters"]):
-        h = lab.split("/")[0]
-        if h in out and cols:
-            out[h].append(float(m[i, cols].mean()))
-    return out, sorted({algo[j] for j in cols})
-
-
 def plot_algorithms(summary: dict, path: Path, title: str) -> Path:
     """The algorithm matrix as a heatmap, each cell with its block's game value."""
     from rcmac.evaluation.crossplay import capture_heatmap

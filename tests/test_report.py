@@ -187,8 +187,7 @@ def test_the_capture_claim_scores_both_algorithms_against_the_same_evaders(tmp_p
     """MADDPG's evaders are the hardest to catch: "the other algorithms' evaders" would score
     RCMAC's hunters against them and MADDPG's not, so the claim reads the third algorithm's
     evaders, which both meet."""
-    from rcmac.report import find_runs, paper_claims
-    from rcmac.tournament import common_opponent_scores
+    from rcmac.report import common_opponent_scores, find_runs, paper_claims
 
     for i in range(3):
         fake_run(tmp_path, f"r{i}", "rcmac", "A", i, capture=1.0)
