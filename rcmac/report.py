@@ -519,15 +519,14 @@ def common_opponent_scores(tournament: dict, a: str, b: str) -> tuple[dict, list
     the one whose own evaders are the hardest to catch."""
     cp = tournament["crossplay"]
     m = np.asarray(cp["capture_rate"])
-    algo = [lab.split("/")[0] if not lab.startswith("scripted") else None
-            for lab in cp["evaders"]]
+    of = {lab: sc["algorithm"] for lab, sc in tournament["run_scores"].items()}  # learned runs
+    algo = [of.get(lab) for lab in cp["evaders"]]
     third = [j for j, x in enumerate(algo) if x is not None and x not in (a, b)]
     cols = third or [j for j, x in enumerate(algo) if x is not None]
     out = {a: [], b: []}
     for i, lab in enumerate(cp["hunters"]):
-        h = lab.split("/")[0]
-        if h in out and cols:
-            out[h].append(float(m[i, cols].mean()))
+        if of.get(lab) in out and cols:
+            out[of[lab]].append(float(m[i, cols].mean()))
     return out, sorted({algo[j] for j in cols})
 
 

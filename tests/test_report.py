@@ -199,8 +199,9 @@ def test_the_capture_claim_scores_both_algorithms_against_the_same_evaders(tmp_p
     labels = [f"{a}/seed{i}" for a in algos for i in range(3)]
     matrix = [[caught[h.split("/")[0], e.split("/")[0]] for e in labels] + [1.0]
               for h in labels]
+    runs = {lab: {"algorithm": lab.split("/")[0]} for lab in labels}  # as summarize writes
     t = {"crossplay": {"hunters": labels, "evaders": [*labels, "scripted straight"],
-                       "capture_rate": matrix}}
+                       "capture_rate": matrix}, "run_scores": runs}
     common, against = common_opponent_scores(t, "rcmac", "maddpg")
     assert against == ["masac"]
     assert common == {"rcmac": [0.9] * 3, "maddpg": [0.6] * 3}
@@ -210,6 +211,7 @@ def test_the_capture_claim_scores_both_algorithms_against_the_same_evaders(tmp_p
     # with two algorithms alone, both are scored against every learned evader
     two = [j for j, lab in enumerate(labels) if not lab.startswith("masac")]
     t2 = {"crossplay": {"hunters": [labels[j] for j in two], "evaders": [labels[j] for j in two],
-                        "capture_rate": [[matrix[i][j] for j in two] for i in two]}}
+                        "capture_rate": [[matrix[i][j] for j in two] for i in two]},
+          "run_scores": runs}
     common, against = common_opponent_scores(t2, "rcmac", "maddpg")
     assert against == ["maddpg", "rcmac"] and common["rcmac"] == [0.75] * 3
