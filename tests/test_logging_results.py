@@ -85,6 +85,19 @@ def test_results_reach_wandb_summary_images_and_artifact(tmp_path):
     assert "final.pt" in art.manifest.entries and art.metadata["capture_rate"] == 0.6
 
 
+def test_the_panel_during_training_reaches_wandb_as_capture_rates(tmp_path):
+    log = MetricsLogger(tmp_path, LoggerConfig(backend="csv"))
+    log.wandb_run = run = _RecordingRun()
+    log.log_panel({"hunters_vs_straight@0": {"episodes": 50, "capture_rate": 0.9,
+                                             "capture_rate_ci95": [0.8, 0.95]},
+                   "evader_vs_intercept@10": {"episodes": 50, "capture_rate": 0.25},
+                   "hunters_score": 0.9, "score": 0.575}, step=4096)
+    assert run.logged == [{"panel/hunters_vs_straight@0": 0.9,
+                           "panel/evader_vs_intercept@10": 0.25,
+                           "panel/hunters_score": 0.9, "panel/score": 0.575}]
+    assert not (tmp_path / "metrics" / "train.csv").exists()  # train.csv holds no panel row
+
+
 def test_the_training_job_hands_its_results_to_the_logger(tmp_path, monkeypatch):
     """run_training logs the test results before the logger is finished (not after)."""
     from hydra import compose, initialize_config_dir

@@ -109,6 +109,8 @@ def test_freeze_stops_a_group_and_the_panel_keeps_best_and_leaves_the_rng(tmp_pa
     torch.manual_seed(3)
     expected = torch.rand(3)
     torch.manual_seed(3)
+    logged = []  # what reaches wandb / TensorBoard (MetricsLogger.log_panel)
+    trainer.logger.log_panel = lambda r, step: logged.append((step, r))
     results = trainer.panel()
     assert torch.equal(torch.rand(3), expected)  # the panel changed no training randomness
     assert set(results) >= {"hunters_vs_straight@0", "hunters_vs_evasive@0",
@@ -116,6 +118,7 @@ def test_freeze_stops_a_group_and_the_panel_keeps_best_and_leaves_the_rng(tmp_pa
     assert (trainer.run_dir / "checkpoints" / "best.pt").exists()
     row = json.loads((trainer.run_dir / "metrics" / "panel.jsonl").read_text().splitlines()[0])
     assert row["score"] == pytest.approx((results["hunters_score"] + results["evader_score"]) / 2)
+    assert logged == [(0, {**results, "score": row["score"]})]
     summary = trainer.train()
     assert summary["batches"] >= 2
     snaps = sorted(p.name for p in (trainer.run_dir / "snapshots").iterdir())
@@ -429,3 +432,41 @@ def test_group_updates_give_each_group_its_own_number_of_steps(tmp_path, monkeyp
     assert steps() == ({"hunters": 2, "evader": 2}, 2)
     assert steps("+train.group_updates.evader=5") == ({"hunters": 2, "evader": 5}, 5)
     assert steps("+train.group_updates.hunters=0") == ({"hunters": 0, "evader": 2}, 2)
+
+
+def test_alternate_gives_the_teams_turns_inside_its_window(tmp_path):
+    """``+train.alternate={period: 0.2, start: 0.2, until: 0.8}``: both teams learn before
+    20% of the budget and from 80% on; between, one team at a time for a fifth of the
+    budget each, hunters first; ``order`` reverses that, and ``train.freeze`` still holds."""
+    from rcmac.training.trainer import Trainer
+
+    def learning(*overrides, at=(0, 100, 200, 399, 401, 601, 799, 800, 999)):
+        trainer = Trainer(compose_cfg(tmp_path / f"run{len(list(tmp_path.iterdir()))}",
+                                      "train.max_frames=1000", *overrides))
+        seen = []
+        for frames in at:
+            trainer.counters["frames"] = frames
+            seen.append(trainer.learning_now())
+        trainer.release_run_dir()
+        return seen
+
+    both, h, e = ["hunters", "evader"], ["hunters"], ["evader"]
+    window = "+train.alternate={period: 0.2, start: 0.2, until: 0.8}"
+    assert learning(window) == [both, both, h, h, e, h, h, both, both]
+    assert learning("+train.alternate={period: 0.2, start: 0.2, until: 0.8, "
+                    "order: [evader, hunters]}") == [both, both, e, e, h, e, e, both, both]
+    # the evader frozen at 50%: its later turns pass with nobody learning
+    assert learning(window, "+train.freeze.evader=0.5") == [both, both, h, h, e, h, h, h, h]
+    with pytest.raises(ValueError, match="shark"):
+        learning("+train.alternate={order: [hunters, shark]}")
+
+
+def test_alternate_is_checked():
+    with pytest.raises(ValueError, match="period"):
+        TrainConfig(alternate={"period": 0.0})
+    with pytest.raises(ValueError, match="start < until"):
+        TrainConfig(alternate={"start": 0.6, "until": 0.5})
+    with pytest.raises(ValueError, match="unknown key"):
+        TrainConfig(alternate={"every": 0.1})
+    with pytest.raises(ValueError, match="distinct"):
+        TrainConfig(alternate={"order": ["hunters", "hunters"]})

@@ -23,6 +23,7 @@ pool_size: 10               # the newest snapshots a pool draws from
 group_updates: {}           # per group updates per batch (default updates_per_batch)
 freeze: {}                  # per group: stop learning once this share of the budget is used
 learn_from: {}              # per group: start learning once this share of the budget is used
+alternate: {}               # {period, start, until, order}: the teams take turns learning
 jump_start: {}              # per group: {policy, steps, until}: a scripted guide's first steps
 imitate: {}                 # per group: {policy, weight, until}: the actor imitates a scripted guide
 lr_decay: {}                # per group: {start, to}: its learning rates fall from start (a budget share) to to x lr

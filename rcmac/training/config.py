@@ -109,6 +109,45 @@ class CurriculumConfig:
 
 
 @dataclass
+class AlternateConfig:
+    """The teams take turns (docs/training.md#alternating): from ``start`` to ``until``
+    (shares of the budget) one learning group at a time takes gradient steps, each for
+    ``period`` of the budget, in the order ``order`` (null: the learning groups' own order,
+    hunters first); before ``start`` and from ``until`` on every learning group does. Every
+    group keeps playing and filling its replay through its rest. ``train.freeze`` and
+    ``train.learn_from`` still apply: a turn whose group is outside its own window passes
+    with no group learning."""
+
+    period: float = 0.1
+    start: float = 0.0
+    until: float = 1.0
+    order: list[str] | None = None
+
+    def __post_init__(self):
+        for name in ("period", "start", "until"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"{name}={v!r}: must be a finite number")
+        if not 0 < self.period <= 1:
+            raise ValueError(f"period={self.period}: a share of the budget in (0, 1]")
+        if not 0 <= self.start < self.until <= 1:
+            raise ValueError(f"start={self.start}, until={self.until}: shares of the budget "
+                             "with 0 <= start < until <= 1")
+        if self.order is not None:
+            self.order = [str(g) for g in self.order]
+            if len(self.order) < 2 or len(set(self.order)) != len(self.order):
+                raise ValueError(f"order={self.order}: two or more distinct groups, or null")
+
+    def turn(self, used: float, groups: list[str]) -> str | None:
+        """Whose turn it is once ``used`` of the budget is spent (None: outside the window,
+        every group learns)."""
+        if not self.start <= used < self.until:
+            return None
+        order = self.order or groups
+        return order[int((used - self.start) / self.period) % len(order)]
+
+
+@dataclass
 class LrDecayConfig:
     """A group's learning rates fall over the budget (docs/training.md#lr-decay): every
     optimiser of the group (actor, critics, competitor model, alpha) keeps its configured
@@ -163,6 +202,10 @@ def lr_decay_config(value, where: str) -> LrDecayConfig:
     return _from_mapping(LrDecayConfig, value, where)
 
 
+def alternate_config(value, where: str) -> AlternateConfig:
+    return _from_mapping(AlternateConfig, value, where)
+
+
 def curriculum_config(value, where: str) -> CurriculumConfig:
     return _from_mapping(CurriculumConfig, value, where)
 
@@ -203,6 +246,8 @@ class TrainConfig:
     group_updates: dict[str, int] = field(default_factory=dict)  # per group updates per batch
     freeze: dict[str, float] = field(default_factory=dict)  # stop a group at this budget share
     learn_from: dict[str, float] = field(default_factory=dict)  # start a group at this share
+    # {period, start, until, order} (AlternateConfig): the teams take turns learning
+    alternate: dict[str, Any] = field(default_factory=dict)
     # per group: {policy, steps, until} (JumpStartConfig): a scripted guide's first steps
     jump_start: dict[str, Any] = field(default_factory=dict)
     # per group: {policy, weight, until} (ImitateConfig): the actor imitates a scripted guide
@@ -251,6 +296,8 @@ class TrainConfig:
             if g in self.freeze and self.freeze[g] <= f:
                 raise ValueError(f"train.learn_from.{g}={f} >= train.freeze.{g}="
                                  f"{self.freeze[g]}: the group would never learn")
+        if self.alternate:
+            self.alternate = alternate_config(self.alternate, "train.alternate")
         for g, n in self.group_updates.items():
             if n < 0:
                 raise ValueError(f"train.group_updates.{g}={n}: must be >= 0")

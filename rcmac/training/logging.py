@@ -154,6 +154,21 @@ class MetricsLogger:
             warnings.warn(f"wandb could not take the results ({type(err).__name__}: {err})",
                           stacklevel=2)
 
+    def log_panel(self, results: dict[str, Any], step: int) -> None:
+        """The fixed-opponent panel during training (docs/training.md#the-panel) to wandb and
+        TensorBoard as ``panel/<cell>`` capture rates and ``panel/<group>_score`` (the run
+        folder keeps every cell in ``metrics/panel.jsonl``; train.csv's columns stay those
+        of the training rows)."""
+        numbers = {}
+        for k, v in results.items():
+            if isinstance(v, dict) and _is_number(v.get("capture_rate")):
+                numbers[f"panel/{k}"] = float(v["capture_rate"])
+            elif _is_number(v) and not isinstance(v, bool):
+                numbers[f"panel/{k}"] = float(v)
+        self._wandb(numbers, step)
+        if self.tensorboard is not None:
+            self.tensorboard.log_metrics(numbers, step=step)
+
     def log_episodes(self, rows: list[dict[str, Any]]) -> None:
         for r in rows:
             self.episodes.write(r)

@@ -42,6 +42,7 @@ from rcmac.envs.groups import GROUPS
 from rcmac.evaluation.metrics import EpisodeTracker, summarize
 from rcmac.policies import GuideLabel, JointPolicy, residual_of
 from rcmac.training.config import (
+    alternate_config,
     curriculum_config,
     imitate_config,
     jump_start_config,
@@ -173,6 +174,18 @@ class Trainer:
                     f"the {g} group does not learn ({self.algos[g].name}); imitation trains a "
                     "learner's actor" if g in self.algos else "no such group"))
             members[g] = guide_label(g, members[g], i, self.env)
+        # the teams take turns learning (train.alternate); a run saved before the option
+        # existed has no such key
+        alternate = to_plain(c.train.get("alternate") or {})
+        self._alternate = alternate_config(alternate, "train.alternate") if alternate else None
+        if self._alternate is not None:
+            unknown = [g for g in self._alternate.order or [] if g not in self.learning]
+            if unknown:
+                raise ValueError(f"train.alternate.order: {unknown} not learning groups; "
+                                 f"the learning groups are {self.learning}")
+            if len(self.learning) < 2:
+                raise ValueError(f"train.alternate: only {self.learning} learns; taking "
+                                 "turns needs two learning groups")
         # a group's learning rates fall over the budget (train.lr_decay)
         # (a run saved before the option existed has no such key: no decay)
         self._lr_decay = {g: lr_decay_config(d, f"train.lr_decay.{g}")
@@ -392,6 +405,7 @@ class Trainer:
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open("a") as f:
             f.write(json.dumps(row) + "\n")
+        self.logger.log_panel({**results, "score": score}, step=self.counters["frames"])
         self._keep_best(results)
         self.timings["panel_s"] = self.timings.get("panel_s", 0.0) + time.perf_counter() - mark
         return results
@@ -647,13 +661,19 @@ class Trainer:
     def learning_now(self) -> list[str]:
         """The learning groups inside their window: started (``train.learn_from``, a first
         phase in which the other side trains alone) and not stopped yet (``train.freeze``,
-        a final phase in which one side trains against the other, fixed)."""
+        a final phase in which one side trains against the other, fixed); while the teams
+        take turns (``train.alternate``), only the group whose turn it is."""
         freeze, start = self.cfg.train.freeze, self.cfg.train.learn_from
-        if not freeze and not start:
+        if not freeze and not start and self._alternate is None:
             return self.learning
         used = self.budget_used()
-        return [g for g in self.learning
-                if used >= start.get(g, 0.0) and (g not in freeze or used < freeze[g])]
+        learning = [g for g in self.learning
+                    if used >= start.get(g, 0.0) and (g not in freeze or used < freeze[g])]
+        if self._alternate is not None:  # train.alternate: the teams take turns
+            turn = self._alternate.turn(used, self.learning)
+            if turn is not None:
+                learning = [g for g in learning if g == turn]
+        return learning
 
     def _updates(self, rounds: int) -> None:
         """``rounds`` update rounds (``train.group_updates`` per group where set): one
