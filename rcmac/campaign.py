@@ -411,7 +411,9 @@ ARCHIVED = ("config.yaml", "eval/summary.json", "eval/panel.json", "eval/episode
 
 def archive(campaign: Campaign, dest: Path) -> list[str]:
     """Copy every finished run's results (numbers, logs, ``final.pt``'s policies, about
-    1 MB a run in A) and the tournaments played (``<scenario>/tournament/``) to ``dest`` in
+    1 MB a run in A), the tournaments played (``<scenario>/tournament/``) and, once a
+    scenario's runs are all finished, the snapshots its same-wall-time tournament reads
+    (:func:`_archive_walltime_snapshots`) to ``dest`` in
     the campaign's layout: a folder small enough to keep (commit, copy to another machine)
     that :func:`restore` puts back."""
     import shutil
@@ -438,7 +440,30 @@ def archive(campaign: Campaign, dest: Path) -> list[str]:
         played = campaign.out / s / "tournament"                     # played on them
         if played.is_dir():
             shutil.copytree(played, Path(dest) / s / "tournament", dirs_exist_ok=True)
+        _archive_walltime_snapshots(campaign, s, done, Path(dest))
     return done
+
+
+def _archive_walltime_snapshots(campaign: Campaign, scenario: str, done: list[str],
+                                dest: Path) -> None:
+    """Once every run of ``scenario`` is archived, each run's two policy snapshots that the
+    same-wall-time tournament reads (its newest hunters and evader snapshots taken by the
+    training time of the scenario's fastest run), so that a restored campaign can play it."""
+    import shutil
+
+    from rcmac.tournament import snapshot_at, training_seconds
+
+    runs = [r for r in campaign.runs if r.scenario == scenario]
+    times = [training_seconds(r.folder) for r in runs]
+    if any(r.name not in done for r in runs) or None in times:
+        return
+    for r in runs:
+        for group in ("hunters", "evader"):
+            snap = snapshot_at(r.folder, group, min(times))
+            if snap is not None:
+                target = dest / r.scenario / r.algorithm / f"seed{r.seed}" / "snapshots"
+                target.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(snap, target / snap.name)
 
 
 def restore(campaign: Campaign, src: Path, refused: list[str] | None = None) -> list[str]:

@@ -583,7 +583,7 @@ def _tournament_markdown(root: Path, tournaments: dict[str, dict[str, dict]]) ->
             rel = png.relative_to(root) if png.is_relative_to(root) else png
             md += ["", f"![{scen} {budget}](../{rel})", ""]
             if t.get("left_out"):
-                md += [f"Left out (no snapshot that early): {', '.join(t['left_out'])}.", ""]
+                md += [f"Left out (no policy snapshot that early in the run's folder): {', '.join(t['left_out'])}.", ""]
     for budget in ("final", "walltime"):
         if budget not in tournaments:
             continue

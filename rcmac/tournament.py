@@ -176,6 +176,13 @@ def play_tournament(campaign, scenario: str, budget: str = "final", games: int |
     hunters, evaders, notes = sources(runs, budget)
     if not [h for h in hunters if not h[1].startswith("scripted")]:
         return None
+    missing = sorted({r.algorithm for r in runs} - {a for _, a, _ in hunters})
+    if missing:  # a comparison of the algorithms with one of them absent is none
+        print(f"tournament {scenario} ({budget}): not played: no run of {', '.join(missing)} "
+              f"has a policy snapshot that early (left out: {', '.join(notes['left_out'])}; "
+              "an archived run keeps the snapshots of its campaign's same-wall-time tournament "
+              "alone, docs/sweeps.md#campaigns)", flush=True)
+        return None
     out = campaign.out / scenario / "tournament" / budget
     done = out / "tournament.json"
     key = {"hunters": [_fingerprint(s, campaign.out) for *_, s in hunters],

@@ -3,6 +3,7 @@ interrupted ones, the tournament and the report's aggregate statistics."""
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -210,6 +211,19 @@ def test_a_killed_campaign_resumes_its_runs_and_skips_finished_ones(tmp_path):
     assert restore(fresh, tmp_path / "kept") == ["a/rcmac/seed0", "a/masac/seed0"]
     assert [run_state(r.folder) for r in fresh.runs] == [FINISHED, FINISHED]
     assert restore(fresh, tmp_path / "kept") == []  # never over a run already there
+    # of the snapshots, the two per run that the same-wall-time tournament reads are kept,
+    # so it can be played on the restored runs
+    for r in c.runs:
+        kept = sorted(p.name.split("_")[0] for p in
+                      (tmp_path / "kept" / "a" / r.algorithm / "seed0" / "snapshots").iterdir())
+        assert kept == ["evader", "hunters"]
+    (walltime,) = write_tournaments(fresh, budgets=("walltime",))
+    assert json.loads(walltime.read_text())["left_out"] == []
+    # without an algorithm's snapshots it is not played: that would be no comparison
+    shutil.rmtree(fresh.runs[1].folder / "snapshots")
+    shutil.rmtree(walltime.parent)
+    assert write_tournaments(fresh, budgets=("walltime",)) == []
+    assert not walltime.exists()
     # the tournament comes back with its runs: the report of the restored folder has it
     assert (tmp_path / "kept" / "a" / "tournament" / "final" / "tournament.json").exists()
     assert (fresh.out / "a" / "tournament" / "final" / "crossplay.csv").exists()
@@ -221,8 +235,6 @@ def test_a_killed_campaign_resumes_its_runs_and_skips_finished_ones(tmp_path):
     assert write_tournaments(fresh, budgets=("final",)) == [played]
     assert played.stat().st_mtime_ns == mtime
     # ... until one of its runs holds other policies
-    import shutil
-
     shutil.copy2(fresh.runs[0].folder / "checkpoints" / "final.pt",
                  fresh.runs[1].folder / "checkpoints" / "final.pt")
     assert write_tournaments(fresh, budgets=("final",)) == [played]
