@@ -188,3 +188,17 @@ def test_the_evader_guided_preset_pulls_the_evader_towards_the_evasive_guide(tmp
     trainer.counters["frames"] = 1000
     trainer._schedule_imitation()
     assert trainer.algos["evader"].imitation_weight == pytest.approx(5.0)
+
+
+def test_a_learner_whose_gamma_is_not_the_shaping_gamma_is_warned(tmp_path, recwarn):
+    """The potential terms telescope under ``shaping_gamma`` alone: a hunter learning with
+    another discount is told so, and how to fix it; the recipe's own settings are quiet."""
+    from rcmac.training.trainer import Trainer
+    from tests.test_training import compose_cfg
+
+    Trainer(compose_cfg(tmp_path / "recipe", "+preset=hunt")).release_run_dir()
+    assert not [w for w in recwarn if "shaping_gamma" in str(w.message)]
+    with pytest.warns(UserWarning, match=r"algo.hunters.gamma=0.97 but env.reward.shaping_"
+                                         r"gamma=0.99.*closing, intercepting"):
+        Trainer(compose_cfg(tmp_path / "other", "+preset=hunt",
+                            "algo.hunters.gamma=0.97")).release_run_dir()

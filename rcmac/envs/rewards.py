@@ -40,6 +40,9 @@ class RewardContext:
 RewardTerm = Callable[[RewardContext], torch.Tensor]
 HUNTER_TERMS: dict[str, RewardTerm] = {}
 EVADER_TERMS: dict[str, RewardTerm] = {}
+#: the potential-based terms, F = shaping_gamma Phi(s') - Phi(s): they leave the optimal
+#: policies as they are only for a learner whose own gamma is shaping_gamma
+POTENTIAL_TERMS = {"hunters": ("closing", "intercepting"), "evader": ("escaping",)}
 
 
 def hunter_term(name: str) -> Callable[[RewardTerm], RewardTerm]:

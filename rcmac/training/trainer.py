@@ -18,6 +18,7 @@ import math
 import random
 import signal
 import time
+import warnings
 from dataclasses import asdict
 from functools import partial
 from pathlib import Path
@@ -174,6 +175,7 @@ class Trainer:
                     f"the {g} group does not learn ({self.algos[g].name}); imitation trains a "
                     "learner's actor" if g in self.algos else "no such group"))
             members[g] = guide_label(g, members[g], i, self.env)
+        self._check_shaping_gamma()
         # the teams take turns learning (train.alternate); a run saved before the option
         # existed has no such key
         alternate = to_plain(c.train.get("alternate") or {})
@@ -657,6 +659,26 @@ class Trainer:
         if t.max_minutes:
             used.append(self.elapsed / (60 * t.max_minutes))
         return max(used)
+
+    def _check_shaping_gamma(self) -> None:
+        """Warn when a learning group is paid a potential-based term (docs/game.md#shaped-rewards)
+        under a discount other than ``env.reward.shaping_gamma``: the shaping then no longer
+        telescopes to ``-Phi(s_0)`` under that group's own discount, and can change which
+        policy is best for it."""
+        from rcmac.envs.rewards import POTENTIAL_TERMS
+
+        r = self.cfg.env.reward
+        terms = {"hunters": r.get("hunter_terms") or {}, "evader": r.get("evader_terms") or {}}
+        for g in self.learning:
+            shaped = [t for t in POTENTIAL_TERMS.get(g, ()) if terms.get(g, {}).get(t)]
+            gamma = getattr(self.algos[g].cfg, "gamma", None)
+            if shaped and gamma is not None and not math.isclose(gamma, r.shaping_gamma):
+                warnings.warn(
+                    f"algo.{g}.gamma={gamma} but env.reward.shaping_gamma={r.shaping_gamma}: "
+                    f"the {g} group's potential-based terms ({', '.join(shaped)}) are "
+                    "invariant only under the learner's own discount; set "
+                    f"env.reward.shaping_gamma={gamma} (docs/game.md#shaped-rewards)",
+                    stacklevel=3)
 
     def learning_now(self) -> list[str]:
         """The learning groups inside their window: started (``train.learn_from``, a first
