@@ -508,26 +508,39 @@ def tournament_scores(tournaments: dict[str, dict]) -> dict[str, dict[str, dict[
     return out
 
 
-def common_opponent_scores(tournament: dict, a: str, b: str) -> tuple[dict, list[str]]:
+def common_opponent_scores(tournament: dict, a: str, b: str,
+                           side: str = "hunters") -> tuple[dict, list[str]]:
     """The hunters of each run of algorithms ``a`` and ``b`` scored against the same evaders:
     the learned evaders of every other algorithm (each run's mean capture rate over them),
     so that neither meets its own evaders, nor only the other's; all learned evaders where
     no third algorithm played. ``({a: [per seed], b: [...]}, the evaders' algorithms)``.
+    ``side="evader"``: the evaders of ``a`` and ``b`` the same way, against the same
+    hunters, each run's mean rate of not being caught.
 
     A run's "other algorithms' evaders" differ between algorithms (RCMAC's hunters meet
     MADDPG's evaders and MADDPG's do not), which tilts a comparison of two of them towards
     the one whose own evaders are the hardest to catch."""
     cp = tournament["crossplay"]
     m = np.asarray(cp["capture_rate"])
+    if side == "evader":  # evaders as rows, hunters as columns, the evader's win
+        m, players, opponents = 1.0 - m.T, cp["evaders"], cp["hunters"]
+    else:
+        players, opponents = cp["hunters"], cp["evaders"]
     of = {lab: sc["algorithm"] for lab, sc in tournament["run_scores"].items()}  # learned runs
-    algo = [of.get(lab) for lab in cp["evaders"]]
+    algo = [of.get(lab) for lab in opponents]
     third = [j for j, x in enumerate(algo) if x is not None and x not in (a, b)]
     cols = third or [j for j, x in enumerate(algo) if x is not None]
     out = {a: [], b: []}
-    for i, lab in enumerate(cp["hunters"]):
+    for i, lab in enumerate(players):
         if of.get(lab) in out and cols:
             out[of[lab]].append(float(m[i, cols].mean()))
     return out, sorted({algo[j] for j in cols})
+
+
+#: the tournament scores against other algorithms' players, whose probability of
+#: improvement compares both algorithms on the same opponents (:func:`common_opponent_scores`)
+COMMON_OPPONENTS = {"hunters vs other algorithms' evaders": "hunters",
+                    "evader uncaught by other algorithms' hunters": "evader"}
 
 
 def aggregate_tournaments(tournaments: dict[str, dict], reference: str = "rcmac") -> dict:
@@ -545,10 +558,15 @@ def aggregate_tournaments(tournaments: dict[str, dict], reference: str = "rcmac"
         poi = {}
         if reference in by_algo:
             for a in algos:
-                if a != reference:
-                    poi[a] = probability_of_improvement(
-                        [by_algo[reference].get(s, []) for s in scen],
-                        [by_algo[a].get(s, []) for s in scen])
+                if a == reference:
+                    continue
+                x = [by_algo[reference].get(s, []) for s in scen]
+                y = [by_algo[a].get(s, []) for s in scen]
+                if name in COMMON_OPPONENTS:  # both against the same opponents
+                    common = [common_opponent_scores(tournaments[s], reference, a,
+                                                     COMMON_OPPONENTS[name])[0] for s in scen]
+                    x, y = [c[reference] for c in common], [c[a] for c in common]
+                poi[a] = probability_of_improvement(x, y)
         out[name] = {"iqm": row, "probability_of_improvement": poi,
                      "per_seed": {a: dict(v) for a, v in by_algo.items()}}
     return out
@@ -593,8 +611,11 @@ def _tournament_markdown(root: Path, tournaments: dict[str, dict[str, dict]]) ->
                "scenario) with its 95% stratified-bootstrap interval (runs resampled within "
                "their scenario; 2,000 resamples; rliable's method); then the probability that "
                "a run of RCMAC scores above a run of the other algorithm in the same scenario "
-               "(ties half), averaged over scenarios, with its interval. Per seed: each "
-               "scenario's values in seed order.", "",
+               "(ties half), averaged over scenarios, with its interval; in the rows against "
+               "other algorithms' players both are scored there against the same opponents, "
+               "the third algorithms' (all learned ones where two played), so that neither "
+               "meets its own team nor only the other's. Per seed: each scenario's values in "
+               "seed order.", "",
                "| score | algorithm | IQM [95% CI] | per seed | P(RCMAC > it) [95% CI] |",
                "|---|---|---|---|---|"]
         for name, a in agg.items():

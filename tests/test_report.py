@@ -215,3 +215,36 @@ def test_the_capture_claim_scores_both_algorithms_against_the_same_evaders(tmp_p
           "run_scores": runs}
     common, against = common_opponent_scores(t2, "rcmac", "maddpg")
     assert against == ["maddpg", "rcmac"] and common["rcmac"] == [0.75] * 3
+
+
+
+def test_the_aggregate_compares_both_algorithms_against_the_same_opponents():
+    """The P column of the rows against other algorithms' players scores RCMAC and MADDPG
+    on MASAC's players alone. MADDPG's evaders, which among "the other algorithms'" only
+    RCMAC's hunters meet, are the hardest to catch: by the plain score MADDPG's hunters
+    look better (0.75 against 0.70), on the same evaders RCMAC's are (0.9 against 0.8)."""
+    from rcmac.report import aggregate_tournaments, common_opponent_scores
+
+    algos = ("rcmac", "maddpg", "masac")
+    caught = {("rcmac", "rcmac"): 1.0, ("rcmac", "maddpg"): 0.5, ("rcmac", "masac"): 0.9,
+              ("maddpg", "rcmac"): 0.7, ("maddpg", "maddpg"): 0.5, ("maddpg", "masac"): 0.8,
+              ("masac", "rcmac"): 1.0, ("masac", "maddpg"): 0.4, ("masac", "masac"): 0.8}
+    labels = [f"{a}/seed{i}" for a in algos for i in range(3)]
+    matrix = [[caught[h.split("/")[0], e.split("/")[0]] for e in labels] for h in labels]
+    plain = {a: {"hunters_vs_other_algorithms": sum(caught[a, b] for b in algos if b != a) / 2,
+                 "evader_caught_by_other_algorithms":
+                     sum(caught[b, a] for b in algos if b != a) / 2} for a in algos}
+    runs = {lab: {"algorithm": lab.split("/")[0], **plain[lab.split("/")[0]]} for lab in labels}
+    t = {"crossplay": {"hunters": labels, "evaders": labels, "capture_rate": matrix},
+         "run_scores": runs}
+    common, against = common_opponent_scores(t, "rcmac", "maddpg", side="evader")
+    assert against == ["masac"]  # the evaders against MASAC's hunters: caught 1.0 and 0.4
+    assert common["rcmac"] == pytest.approx([0.0] * 3)
+    assert common["maddpg"] == pytest.approx([0.6] * 3)
+    agg = aggregate_tournaments({"A": t})
+    hunters = agg["hunters vs other algorithms' evaders"]
+    assert hunters["iqm"]["rcmac"].value == pytest.approx(0.70)  # the IQM keeps the plain score
+    assert hunters["iqm"]["maddpg"].value == pytest.approx(0.75)
+    assert hunters["probability_of_improvement"]["maddpg"].value == 1.0  # plain: 0.0
+    evader = agg["evader uncaught by other algorithms' hunters"]
+    assert evader["probability_of_improvement"]["maddpg"].value == 0.0
