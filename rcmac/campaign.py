@@ -451,19 +451,20 @@ def _archive_walltime_snapshots(campaign: Campaign, scenario: str, done: list[st
     training time of the scenario's fastest run), so that a restored campaign can play it."""
     import shutil
 
-    from rcmac.tournament import snapshot_at, training_seconds
+    from rcmac.tournament import sources
 
     runs = [r for r in campaign.runs if r.scenario == scenario]
-    times = [training_seconds(r.folder) for r in runs]
-    if any(r.name not in done for r in runs) or None in times:
+    if any(r.name not in done for r in runs):
         return
-    for r in runs:
-        for group in ("hunters", "evader"):
-            snap = snapshot_at(r.folder, group, min(times))
-            if snap is not None:
-                target = dest / r.scenario / r.algorithm / f"seed{r.seed}" / "snapshots"
-                target.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(snap, target / snap.name)
+    try:
+        hunters, evaders, _ = sources(runs, "walltime")  # the tournament's own pick
+    except ValueError:  # no run knows its training time: no same-wall-time tournament
+        return
+    for _, algorithm, spec in hunters + evaders:
+        if not algorithm.startswith("scripted"):
+            target = dest / Path(spec).relative_to(campaign.out)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(spec, target)
 
 
 def restore(campaign: Campaign, src: Path, refused: list[str] | None = None) -> list[str]:

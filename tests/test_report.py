@@ -217,7 +217,6 @@ def test_the_capture_claim_scores_both_algorithms_against_the_same_evaders(tmp_p
     assert against == ["maddpg", "rcmac"] and common["rcmac"] == [0.75] * 3
 
 
-
 def test_the_aggregate_compares_both_algorithms_against_the_same_opponents():
     """The P column of the rows against other algorithms' players scores RCMAC and MADDPG
     on MASAC's players alone. MADDPG's evaders, which among "the other algorithms'" only
