@@ -12,7 +12,7 @@ it goes:
   break direction) and ``t_go = |p_e - p_h| / v_max``.
 - ``lookahead``: within ``radius`` of the evader, every one of the 27 corner-and-centre
   actions (each component -1, 0 or 1) held for ``horizon`` steps, the evader's rule played
-  against it through the game's own kinematics (rcmac.envs.physics.kinematics_step); the
+  against it through the game's own kinematics (rcmac.envs.steering.step_vehicles); the
   hunter takes the first action of the one that comes closest (the nearest point of each
   step's path, as contact is decided); farther away, the intercept hunter.
 
@@ -36,7 +36,8 @@ from pathlib import Path
 import torch
 
 from rcmac.envs.auv_hunt import AUVHuntEnv
-from rcmac.envs.physics import closest_approach, kinematics_step
+from rcmac.envs.physics import closest_approach
+from rcmac.envs.steering import step_vehicles
 from rcmac.evaluation.evaluate import play_test_episodes
 from rcmac.evaluation.metrics import summarize, wilson_interval
 from rcmac.policies.scripted import EVADER_POLICIES, InterceptHunters, JointPolicy, velocity_of
@@ -75,10 +76,7 @@ class LookaheadHunter(InterceptHunters):
         self.candidates = torch.tensor(list(itertools.product((-1.0, 0.0, 1.0), repeat=3)))
 
     def _step(self, eta, action, limits):
-        out = kinematics_step(eta.movedim(-1, 0), action.movedim(-1, 0), v_max=limits.v_max,
-                              w_max=limits.w_max, dt=limits.dt, box=tuple(self.box.tolist()),
-                              action_scale=(limits.du_max, limits.dw_max, limits.dpsi_max))
-        return out.movedim(0, -1)
+        return step_vehicles(eta, action, limits, box=self.box.tolist())
 
     def act(self, hunters, evader):
         base = super().act(hunters, evader)  # [..., 1, 3]

@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import torch
 
-from rcmac.envs.physics import kinematics_step
-from rcmac.envs.steering import VehicleLimits, steer_towards, velocity_of
+from rcmac.envs.steering import VehicleLimits, steer_towards, step_vehicles, velocity_of
 
 _EPS = 1e-9
 
@@ -85,12 +84,7 @@ def shield_actions(eta: torch.Tensor, action: torch.Tensor, limits: VehicleLimit
     """
     if radius <= 0 or eta.shape[-2] < 2:
         return action, torch.zeros(action.shape[:-1], dtype=torch.bool, device=action.device)
-    inf = float("inf")
-    intended = kinematics_step(
-        eta.movedim(-1, 0), action.movedim(-1, 0).to(eta.dtype), v_max=limits.v_max,
-        w_max=limits.w_max, action_scale=(limits.du_max, limits.dw_max, limits.dpsi_max),
-        dt=limits.dt, box=(inf, inf, inf),
-    ).movedim(0, -1)
+    intended = step_vehicles(eta, action, limits)
     vel = velocity_of(intended)
     diff, dist = closest_separations(eta[..., :3], vel, lookahead)
     push = _push(diff, dist, max(push_radius, radius))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import torch
 
 from rcmac.envs.params import GameParams
-from rcmac.envs.physics import PSI, U, W, wrap_angle
+from rcmac.envs.physics import PSI, U, W, kinematics_step, wrap_angle
 
 _EPS = 1e-9
 
@@ -48,6 +48,18 @@ class VehicleLimits:
         scen = env.scenario
         v_max = {"hunters": scen.hunter_v_max, "evader": scen.evader_v_max}[group]
         return cls.from_game(env.game, v_max)
+
+
+def step_vehicles(eta: torch.Tensor, action: torch.Tensor, limits: VehicleLimits,
+                  box=(math.inf, math.inf, math.inf)) -> torch.Tensor:
+    """One step of the vehicle model (paper eq. 20-21, :func:`rcmac.envs.physics.kinematics_step`)
+    in the ``[..., 7]`` layout: ``eta`` ``[..., 7]`` and ``action`` ``[..., 3]`` -> the next
+    ``[..., 7]``, within ``limits``; positions clamped to ``box`` (unbounded by default)."""
+    return kinematics_step(
+        eta.movedim(-1, 0), action.movedim(-1, 0).to(eta.dtype), v_max=limits.v_max,
+        w_max=limits.w_max, action_scale=(limits.du_max, limits.dw_max, limits.dpsi_max),
+        dt=limits.dt, box=tuple(float(b) for b in box),
+    ).movedim(0, -1)
 
 
 def velocity_of(eta: torch.Tensor) -> torch.Tensor:
