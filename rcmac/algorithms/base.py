@@ -113,16 +113,28 @@ class Algorithm(nn.Module):
         compares with the returns of played games."""
         raise NotImplementedError(f"{self.name}: has no critic")
 
+    #: the weight of the pull towards the panel's best policy (``train.anchor``,
+    #: docs/training.md#anchor); the trainer sets it and labels the minibatch
+    anchor_weight: float = 0.0
+
     def imitation_terms(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         """``loss_imitation = w * mean sum_d (a_d - a_guide_d)^2`` (``a`` the
         :meth:`imitation_action`) and the unweighted
         ``imitation_mse``, where the batch holds the guide's labels ``(group, "guide_action")``
-        (``train.imitate``); nothing where it does not."""
+        (``train.imitate``); and ``loss_anchor = anchor_weight * mean sum_d (a_d - a_best_d)^2``
+        (``a`` the :meth:`deterministic_action`) with ``anchor_mse``, where it holds the
+        best policy's actions ``(group, "anchor_action")`` (``train.anchor``); nothing where
+        it holds neither."""
+        out = {}
         label = batch.get((self.spec.group, "guide_action"), None)
-        if label is None:
-            return {}
-        mse = (self.imitation_action(batch) - label).pow(2).sum(-1).mean()
-        return {"loss_imitation": self.imitation_weight * mse, "imitation_mse": mse.detach()}
+        if label is not None:
+            mse = (self.imitation_action(batch) - label).pow(2).sum(-1).mean()
+            out.update(loss_imitation=self.imitation_weight * mse, imitation_mse=mse.detach())
+        best = batch.get((self.spec.group, "anchor_action"), None)
+        if best is not None:
+            mse = (self.deterministic_action(batch) - best).pow(2).sum(-1).mean()
+            out.update(loss_anchor=self.anchor_weight * mse, anchor_mse=mse.detach())
+        return out
 
     def scale_reward(self, batch: TensorDictBase) -> TensorDictBase:
         """The minibatch with its rewards times ``reward_scale`` (in place: a sampled batch is

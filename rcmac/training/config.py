@@ -92,6 +92,24 @@ class ImitateConfig:
 
 
 @dataclass
+class AnchorConfig:
+    """A group's actor is pulled towards its own best policy so far (docs/training.md#anchor):
+    the policy the fixed-opponent panel kept in ``checkpoints/best.pt``. Each update adds
+    ``weight * sum_d (a_d - a_best_d)^2`` to the actor's loss, ``a`` its deterministic action
+    and ``a_best`` that of the kept policy at the minibatch's states; the anchor moves
+    whenever the panel keeps a new best, and there is none before the group's first panel.
+    It needs the panel during training (``train.panel_every_min`` or
+    ``train.panel_every_batches``)."""
+
+    weight: float = 1.0
+
+    def __post_init__(self):
+        if isinstance(self.weight, bool) or not isinstance(self.weight, (int, float)) or not (
+                math.isfinite(self.weight) and self.weight > 0):
+            raise ValueError(f"weight={self.weight!r}: must be a finite number > 0")
+
+
+@dataclass
 class CurriculumConfig:
     """One game parameter moved during training (docs/training.md#curriculum): it starts at
     ``start`` and moves linearly to the configured game's own value, which it reaches at
@@ -202,6 +220,10 @@ def lr_decay_config(value, where: str) -> LrDecayConfig:
     return _from_mapping(LrDecayConfig, value, where)
 
 
+def anchor_config(value, where: str) -> AnchorConfig:
+    return _from_mapping(AnchorConfig, value, where)
+
+
 def alternate_config(value, where: str) -> AlternateConfig:
     return _from_mapping(AlternateConfig, value, where)
 
@@ -254,6 +276,8 @@ class TrainConfig:
     imitate: dict[str, Any] = field(default_factory=dict)
     # per group: {start, to} (LrDecayConfig): the group's learning rates fall over the budget
     lr_decay: dict[str, Any] = field(default_factory=dict)
+    # per group: {weight} (AnchorConfig): the actor pulled towards its best policy by the panel
+    anchor: dict[str, Any] = field(default_factory=dict)
     # per game parameter: {start, until} (CurriculumConfig), e.g.
     # {capture_contact_radius: {start: 5, until: 0.5}}; keys: AUVHuntEnv.STAGE_KEYS
     curriculum: dict[str, Any] = field(default_factory=dict)
@@ -280,6 +304,12 @@ class TrainConfig:
             self.imitate[g] = imitate_config(i, f"train.imitate.{g}")
         for g, d in self.lr_decay.items():
             self.lr_decay[g] = lr_decay_config(d, f"train.lr_decay.{g}")
+        for g, a in self.anchor.items():
+            self.anchor[g] = anchor_config(a, f"train.anchor.{g}")
+        if self.anchor and not (self.panel_every_min or self.panel_every_batches):
+            raise ValueError(f"train.anchor: {sorted(self.anchor)} pulled towards the panel's "
+                             "best policy, but there is no panel during training; set "
+                             "train.panel_every_min or train.panel_every_batches")
         from rcmac.envs.auv_hunt import AUVHuntEnv
 
         for k, v in self.curriculum.items():

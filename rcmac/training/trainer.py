@@ -13,6 +13,7 @@ episode bookkeeping, the counters, and how many metric rows were written.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import random
@@ -44,6 +45,7 @@ from rcmac.evaluation.metrics import EpisodeTracker, summarize
 from rcmac.policies import GuideLabel, JointPolicy, residual_of
 from rcmac.training.config import (
     alternate_config,
+    anchor_config,
     curriculum_config,
     imitate_config,
     jump_start_config,
@@ -175,6 +177,17 @@ class Trainer:
                     f"the {g} group does not learn ({self.algos[g].name}); imitation trains a "
                     "learner's actor" if g in self.algos else "no such group"))
             members[g] = guide_label(g, members[g], i, self.env)
+        # a learner's actor pulled towards its own best policy by the panel (train.anchor);
+        # the frozen copy that labels its minibatches exists once the panel has kept one
+        self._anchor = {g: anchor_config(a, f"train.anchor.{g}")
+                        for g, a in to_plain(c.train.get("anchor") or {}).items()}
+        for g, a in self._anchor.items():
+            if g not in self.learning:
+                raise ValueError(f"train.anchor.{g}: " + (
+                    f"the {g} group does not learn ({self.algos[g].name}); the anchor pulls a "
+                    "learner's actor" if g in self.algos else "no such group"))
+            self.algos[g].anchor_weight = a.weight
+        self._anchors: dict[str, Any] = {}
         self._check_shaping_gamma()
         # the teams take turns learning (train.alternate); a run saved before the option
         # existed has no such key
@@ -355,6 +368,7 @@ class Trainer:
                                                  if k.startswith(f"{g}_")}}
                                    for g in self.learning if f"{g}_score" in kept["panel"]}
             self._best_states = {g: kept["algorithms"][g] for g in self.best_panel}
+        self._refresh_anchors()
 
     def save(self, name: str) -> Path:
         self._check_parameters()  # never write a checkpoint with NaN/inf parameters
@@ -412,6 +426,18 @@ class Trainer:
         self.timings["panel_s"] = self.timings.get("panel_s", 0.0) + time.perf_counter() - mark
         return results
 
+    def _refresh_anchors(self) -> None:
+        """Each anchored group's frozen copy (``train.anchor``) set to its best policy kept by
+        the panel; none for a group without one yet."""
+        for g in self._anchor:
+            if g not in self._best_states:
+                continue
+            if g not in self._anchors:
+                anchor = copy.deepcopy(self.algos[g])
+                anchor.requires_grad_(False)
+                self._anchors[g] = anchor
+            self._anchors[g].load_state_dict(self._best_states[g])
+
     def _keep_best(self, results: dict) -> None:
         """``checkpoints/best.pt``: each learned group's policy at its own best panel score
         (the hunters' and the evader's panels are against fixed opponents, so one side's
@@ -434,6 +460,7 @@ class Trainer:
                                   "elapsed_s": self.elapsed,
                                   "panel": {k: v for k, v in results.items()
                                             if k.startswith(f"{g}_")}}
+        self._refresh_anchors()
         panel = {k: v for g in self.best_panel for k, v in self.best_panel[g]["panel"].items()}
         save_checkpoint({"config": to_plain(self.cfg), "kind": "best",
                          "algorithms": {g: self._best_states.get(g, a.state_dict())
@@ -709,8 +736,13 @@ class Trainer:
                     continue
                 algo, buf = self.algos[g], self.buffers[g]
                 newest = {"newest": partial(sample_newest, buf)} if algo.needs_newest else {}
+                batch = buf.sample()
+                if g in self._anchors:  # the best policy's actions (train.anchor)
+                    with torch.no_grad():
+                        batch.set((g, "anchor_action"),
+                                  self._anchors[g].deterministic_action(batch))
                 try:
-                    out = algo.update(buf.sample(), **newest)
+                    out = algo.update(batch, **newest)
                 except NonFiniteError as err:
                     raise TrainingDiverged(
                         f"group {g}, update {self.counters['updates'] + 1} "

@@ -1,0 +1,88 @@
+"""The pull towards the panel's best policy (train.anchor): once the fixed-opponent panel
+has kept a best policy for a group, every minibatch of that group is labelled with the
+kept policy's actions and the actor's loss pulls its deterministic action towards them;
+the anchor follows each new best, survives a resume, and bad configs are named."""
+
+import csv
+
+import pytest
+import torch
+
+from rcmac.training.config import TrainConfig
+from tests.test_training import compose_cfg
+
+PANEL = ("train.panel_every_min=null", "train.panel_every_batches=3",
+         "train.panel_episodes=2", "train.panel_jitters=[0.0]")
+ANCHOR = "+train.anchor.hunters={weight: 5.0}"
+
+
+def test_anchor_configs_are_checked(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    with pytest.raises(ValueError, match="weight=0"):
+        TrainConfig(anchor={"hunters": {"weight": 0}}, panel_every_batches=3)
+    with pytest.raises(ValueError, match="unknown key"):
+        TrainConfig(anchor={"hunters": {"wieght": 1.0}}, panel_every_batches=3)
+    with pytest.raises(ValueError, match="no panel during training"):
+        TrainConfig(anchor={"hunters": {"weight": 1.0}})
+    with pytest.raises(ValueError, match="no such group"):
+        Trainer(compose_cfg(tmp_path / "a", *PANEL, "+train.anchor.prey={weight: 1.0}"))
+    with pytest.raises(ValueError, match="does not learn"):
+        Trainer(compose_cfg(tmp_path / "b", *PANEL, "agent@algo.evader=scripted",
+                            "algo.evader.policy=straight", "+train.anchor.evader={weight: 1.0}",
+                            drop=("algo.evader.num_cells",)))
+
+
+@pytest.mark.parametrize("algo", ["rcmac", "masac", "maddpg"])
+def test_the_loss_pulls_the_deterministic_action_towards_the_label(tmp_path, algo):
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, *PANEL, ANCHOR, "train.episodes=100000", "train.max_frames=512",
+                      f"agent@algo.hunters={algo}", drop=("train.episodes",))
+    trainer = Trainer(cfg)
+    trainer.train()
+    hunters = trainer.algos["hunters"]
+    assert hunters.anchor_weight == 5.0
+    batch = trainer.buffers["hunters"].sample()
+    mine = hunters.deterministic_action(batch).detach()
+    batch.set(("hunters", "anchor_action"), (mine + 0.1).clamp(-1, 1))
+    terms = hunters.imitation_terms(batch)
+    want = ((mine - (mine + 0.1).clamp(-1, 1)) ** 2).sum(-1).mean()
+    torch.testing.assert_close(terms["anchor_mse"], want)
+    torch.testing.assert_close(terms["loss_anchor"].detach(), 5.0 * want)
+    # the gradient reaches the actor and moves its action towards the label
+    actor = [p for p in hunters.parameters() if p.requires_grad]
+    grads = torch.autograd.grad(terms["loss_anchor"], actor, allow_unused=True)
+    assert any(g is not None and g.abs().sum() > 0 for g in grads)
+    # without a label the term is absent (the evader has no anchor)
+    assert "loss_anchor" not in trainer.algos["evader"].imitation_terms(
+        trainer.buffers["evader"].sample())
+
+
+def test_the_anchor_is_the_panels_best_policy_and_survives_a_resume(tmp_path):
+    from rcmac.checkpoint import load_checkpoint, load_resumable
+    from rcmac.training.trainer import Trainer
+
+    overrides = (*PANEL, ANCHOR, "train.episodes=100000", "train.max_frames=1024",
+                 "train.checkpoint_every_min=null", "train.checkpoint_every_batches=4")
+    trainer = Trainer(compose_cfg(tmp_path, *overrides, drop=("train.episodes",)))
+    assert trainer._anchors == {}  # no panel yet: nothing to pull towards
+    trainer.train()
+    best = load_checkpoint(tmp_path / "checkpoints" / "best.pt")["algorithms"]["hunters"]
+    anchor = trainer._anchors["hunters"].state_dict()
+    for k, v in best.items():
+        if torch.is_tensor(v):
+            torch.testing.assert_close(anchor[k], v.to(anchor[k].device), msg=k)
+    assert not any(p.requires_grad for p in trainer._anchors["hunters"].parameters())
+    rows = [r for r in csv.DictReader((tmp_path / "metrics" / "train.csv").open())
+            if r.get("hunters/anchor_mse")]
+    assert rows and all(float(r["hunters/anchor_mse"]) >= 0 for r in rows)
+    assert "evader/anchor_mse" not in rows[0] or not rows[0]["evader/anchor_mse"]
+    # a resumed run pulls towards the same kept policy
+    trainer.release_run_dir()
+    again = Trainer(compose_cfg(tmp_path, *overrides, "train.max_frames=2048",
+                                drop=("train.episodes",)), resume=load_resumable(tmp_path))
+    kept = again._anchors["hunters"].state_dict()
+    for k, v in best.items():
+        if torch.is_tensor(v):
+            torch.testing.assert_close(kept[k], v.to(kept[k].device), msg=k)
