@@ -86,3 +86,25 @@ def test_the_anchor_is_the_panels_best_policy_and_survives_a_resume(tmp_path):
     for k, v in best.items():
         if torch.is_tensor(v):
             torch.testing.assert_close(kept[k], v.to(kept[k].device), msg=k)
+
+
+def test_with_a_margin_the_pull_is_on_only_after_the_panel_falls_below_the_best(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    with pytest.raises(ValueError, match="margin=1.5"):
+        TrainConfig(anchor={"hunters": {"margin": 1.5}}, panel_every_batches=3)
+    cfg = compose_cfg(tmp_path, *PANEL, "+train.anchor.hunters={weight: 5.0, margin: 0.1}",
+                      "train.episodes=100000", "train.max_frames=512", drop=("train.episodes",))
+    trainer = Trainer(cfg)
+    assert not trainer.anchor_on("hunters")  # no best policy yet
+    trainer.train()
+    rows = list(csv.DictReader((tmp_path / "metrics" / "train.csv").open()))
+    assert {r["hunters/anchor_on"] for r in rows} <= {"0.0", "1.0"}
+    trainer.best_panel["hunters"]["score"] = 0.8
+    trainer._panel_latest["hunters"] = 0.75  # within the margin: free
+    assert not trainer.anchor_on("hunters")
+    trainer._panel_latest["hunters"] = 0.65  # fallen by more than it: pulled back
+    assert trainer.anchor_on("hunters")
+    assert not trainer.anchor_on("evader")  # no anchor configured
+    # the latest score travels with a checkpoint
+    assert trainer._progress_state()["panel_latest"]["hunters"] == 0.65

@@ -98,15 +98,24 @@ class AnchorConfig:
     ``weight * sum_d (a_d - a_best_d)^2`` to the actor's loss, ``a`` its deterministic action
     and ``a_best`` that of the kept policy at the minibatch's states; the anchor moves
     whenever the panel keeps a new best, and there is none before the group's first panel.
+    With ``margin`` set, the pull is on only while the group's latest panel score is more
+    than ``margin`` below its best (it pulls back after a fall and lets go once the panel
+    has recovered); null: always on.
     It needs the panel during training (``train.panel_every_min`` or
     ``train.panel_every_batches``)."""
 
     weight: float = 1.0
+    margin: float | None = None
 
     def __post_init__(self):
         if isinstance(self.weight, bool) or not isinstance(self.weight, (int, float)) or not (
                 math.isfinite(self.weight) and self.weight > 0):
             raise ValueError(f"weight={self.weight!r}: must be a finite number > 0")
+        if self.margin is not None and (
+                isinstance(self.margin, bool) or not isinstance(self.margin, (int, float))
+                or not 0 <= self.margin < 1):
+            raise ValueError(f"margin={self.margin!r}: a panel score difference in [0, 1), "
+                             "or null (always pull)")
 
 
 @dataclass

@@ -188,6 +188,7 @@ class Trainer:
                     "learner's actor" if g in self.algos else "no such group"))
             self.algos[g].anchor_weight = a.weight
         self._anchors: dict[str, Any] = {}
+        self._panel_latest: dict[str, float] = {}  # each group's score at the latest panel
         self._check_shaping_gamma()
         # the teams take turns learning (train.alternate); a run saved before the option
         # existed has no such key
@@ -344,6 +345,7 @@ class Trainer:
                                  "window": self.cfg.train.capture_window}),
             "pending_losses": {k: torch.stack(v) for k, v in self._losses.items()},
             "best_panel": dict(self.best_panel),
+            "panel_latest": dict(self._panel_latest),
         }
 
     def _load_progress(self, state: dict[str, Any]) -> None:
@@ -357,6 +359,7 @@ class Trainer:
                                   == (t.stop_capture_rate, t.capture_window) else None)
         self._losses = {k: list(v) for k, v in _to(state["pending_losses"], self.device).items()}
         self.best_panel = dict(state.get("best_panel", {}))
+        self._panel_latest = dict(state.get("panel_latest", {}))
         self._best_states = {}
         best = self.run_dir / "checkpoints" / "best.pt"
         if self.best_panel and best.exists():
@@ -422,6 +425,8 @@ class Trainer:
         with path.open("a") as f:
             f.write(json.dumps(row) + "\n")
         self.logger.log_panel({**results, "score": score}, step=self.counters["frames"])
+        self._panel_latest.update({g: results[f"{g}_score"] for g in self.learning
+                                   if f"{g}_score" in results})
         self._keep_best(results)
         self.timings["panel_s"] = self.timings.get("panel_s", 0.0) + time.perf_counter() - mark
         return results
@@ -437,6 +442,18 @@ class Trainer:
                 anchor.requires_grad_(False)
                 self._anchors[g] = anchor
             self._anchors[g].load_state_dict(self._best_states[g])
+
+    def anchor_on(self, group: str) -> bool:
+        """Whether ``group``'s actor is pulled towards its best policy now (``train.anchor``):
+        there is one, and with a ``margin`` its latest panel score is more than that below
+        the best."""
+        cfg = self._anchor.get(group)
+        if cfg is None or group not in self._anchors:
+            return False
+        if cfg.margin is None:
+            return True
+        best = self.best_panel.get(group, {}).get("score", -math.inf)
+        return self._panel_latest.get(group, best) < best - cfg.margin
 
     def _keep_best(self, results: dict) -> None:
         """``checkpoints/best.pt``: each learned group's policy at its own best panel score
@@ -737,7 +754,7 @@ class Trainer:
                 algo, buf = self.algos[g], self.buffers[g]
                 newest = {"newest": partial(sample_newest, buf)} if algo.needs_newest else {}
                 batch = buf.sample()
-                if g in self._anchors:  # the best policy's actions (train.anchor)
+                if self.anchor_on(g):  # the best policy's actions (train.anchor)
                     with torch.no_grad():
                         batch.set((g, "anchor_action"),
                                   self._anchors[g].deterministic_action(batch))
@@ -803,6 +820,8 @@ class Trainer:
         row.update({k: torch.stack(list(v)).float().mean().item() for k, v in losses.items()})
         for g in self._imitate:
             row[f"{g}/imitation_weight"] = self.algos[g].imitation_weight
+        for g in self._anchor:
+            row[f"{g}/anchor_on"] = float(self.anchor_on(g))
         for g in self._lr_decay:
             row[f"{g}/lr_factor"] = self.lr_factor(g)
         if self.opponents is not None:
