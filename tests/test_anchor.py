@@ -108,3 +108,31 @@ def test_with_a_margin_the_pull_is_on_only_after_the_panel_falls_below_the_best(
     assert not trainer.anchor_on("evader")  # no anchor configured
     # the latest score travels with a checkpoint
     assert trainer._progress_state()["panel_latest"]["hunters"] == 0.65
+
+
+def test_hold_keeps_the_pull_on_after_the_first_fall_and_through_a_resume(tmp_path):
+    from rcmac.checkpoint import load_resumable
+    from rcmac.training.trainer import Trainer
+
+    with pytest.raises(ValueError, match="needs a margin"):
+        TrainConfig(anchor={"hunters": {"hold": True}}, panel_every_batches=3)
+    anchor = "+train.anchor.hunters={weight: 5.0, margin: 0.1, hold: true}"
+    overrides = (*PANEL, anchor, "train.episodes=100000", "train.max_frames=512",
+                 "train.checkpoint_every_min=null", "train.checkpoint_every_batches=4")
+    trainer = Trainer(compose_cfg(tmp_path, *overrides, drop=("train.episodes",)))
+    trainer.train()
+    best = trainer.best_panel["hunters"]["score"]
+    trainer._panel_latest["hunters"] = best  # recovered, nothing fallen yet
+    trainer._anchor_held.clear()
+    assert not trainer.anchor_on("hunters")
+    # a panel that has fallen by more than the margin switches the pull on for good
+    trainer.best_panel["hunters"]["score"] = 2.0  # (above any score a panel can give)
+    trainer.panel()
+    assert trainer._anchor_held == {"hunters"} and trainer.anchor_on("hunters")
+    trainer._panel_latest["hunters"] = 2.0  # recovered: still held
+    assert trainer.anchor_on("hunters")
+    trainer.save("latest")
+    trainer.release_run_dir()
+    again = Trainer(compose_cfg(tmp_path, *overrides, "train.max_frames=1024",
+                                drop=("train.episodes",)), resume=load_resumable(tmp_path))
+    assert again.anchor_on("hunters")

@@ -100,12 +100,14 @@ class AnchorConfig:
     whenever the panel keeps a new best, and there is none before the group's first panel.
     With ``margin`` set, the pull is on only while the group's latest panel score is more
     than ``margin`` below its best (it pulls back after a fall and lets go once the panel
-    has recovered); null: always on.
+    has recovered); null: always on. With ``hold`` the first fall switches it on for the
+    rest of training (it still follows each new best).
     It needs the panel during training (``train.panel_every_min`` or
     ``train.panel_every_batches``)."""
 
     weight: float = 1.0
     margin: float | None = None
+    hold: bool = False
 
     def __post_init__(self):
         if isinstance(self.weight, bool) or not isinstance(self.weight, (int, float)) or not (
@@ -116,6 +118,10 @@ class AnchorConfig:
                 or not 0 <= self.margin < 1):
             raise ValueError(f"margin={self.margin!r}: a panel score difference in [0, 1), "
                              "or null (always pull)")
+        if not isinstance(self.hold, bool):
+            raise ValueError(f"hold={self.hold!r}: true or false")
+        if self.hold and self.margin is None:
+            raise ValueError("hold=true needs a margin (without one the pull is always on)")
 
 
 @dataclass

@@ -189,6 +189,7 @@ class Trainer:
             self.algos[g].anchor_weight = a.weight
         self._anchors: dict[str, Any] = {}
         self._panel_latest: dict[str, float] = {}  # each group's score at the latest panel
+        self._anchor_held: set[str] = set()  # groups whose pull has been switched on for good
         self._check_shaping_gamma()
         # the teams take turns learning (train.alternate); a run saved before the option
         # existed has no such key
@@ -346,6 +347,7 @@ class Trainer:
             "pending_losses": {k: torch.stack(v) for k, v in self._losses.items()},
             "best_panel": dict(self.best_panel),
             "panel_latest": dict(self._panel_latest),
+            "anchor_held": sorted(self._anchor_held),
         }
 
     def _load_progress(self, state: dict[str, Any]) -> None:
@@ -360,6 +362,7 @@ class Trainer:
         self._losses = {k: list(v) for k, v in _to(state["pending_losses"], self.device).items()}
         self.best_panel = dict(state.get("best_panel", {}))
         self._panel_latest = dict(state.get("panel_latest", {}))
+        self._anchor_held = set(state.get("anchor_held", ()))
         self._best_states = {}
         best = self.run_dir / "checkpoints" / "best.pt"
         if self.best_panel and best.exists():
@@ -428,6 +431,8 @@ class Trainer:
         self._panel_latest.update({g: results[f"{g}_score"] for g in self.learning
                                    if f"{g}_score" in results})
         self._keep_best(results)
+        self._anchor_held |= {g for g, a in self._anchor.items()
+                              if a.hold and self._fallen(g, a.margin)}
         self.timings["panel_s"] = self.timings.get("panel_s", 0.0) + time.perf_counter() - mark
         return results
 
@@ -446,14 +451,18 @@ class Trainer:
     def anchor_on(self, group: str) -> bool:
         """Whether ``group``'s actor is pulled towards its best policy now (``train.anchor``):
         there is one, and with a ``margin`` its latest panel score is more than that below
-        the best."""
+        the best (or, with ``hold``, has been at some panel)."""
         cfg = self._anchor.get(group)
         if cfg is None or group not in self._anchors:
             return False
-        if cfg.margin is None:
+        if cfg.margin is None or group in self._anchor_held:
             return True
+        return self._fallen(group, cfg.margin)
+
+    def _fallen(self, group: str, margin: float) -> bool:
+        """The group's latest panel score is more than ``margin`` below its best."""
         best = self.best_panel.get(group, {}).get("score", -math.inf)
-        return self._panel_latest.get(group, best) < best - cfg.margin
+        return self._panel_latest.get(group, best) < best - margin
 
     def _keep_best(self, results: dict) -> None:
         """``checkpoints/best.pt``: each learned group's policy at its own best panel score
