@@ -136,3 +136,27 @@ def test_hold_keeps_the_pull_on_after_the_first_fall_and_through_a_resume(tmp_pa
     again = Trainer(compose_cfg(tmp_path, *overrides, "train.max_frames=1024",
                                 drop=("train.episodes",)), resume=load_resumable(tmp_path))
     assert again.anchor_on("hunters")
+
+
+def test_make_trains_preset_holds_the_hunters_to_their_best_with_a_lower_entropy_target(tmp_path):
+    """``make train`` composes ``anchored`` (docs/training.md#anchor-results): the hunters'
+    pull with a margin, held, and their entropy target at -9; the evader has no anchor."""
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+
+    from rcmac.cli import CONF_DIR
+    from rcmac.training.trainer import Trainer
+
+    makefile = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
+    assert "'+preset=[make_train,hunt,evader_guided,anchored]' algo=rcmac_hunt" in makefile
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        cfg = compose("config", overrides=["+preset=[make_train,hunt,evader_guided,anchored]",
+                                           "algo=rcmac_hunt", f"run_dir={tmp_path}"])
+    train = TrainConfig(**{k: v for k, v in cfg.train.items()})
+    a = train.anchor["hunters"]
+    assert (a.weight, a.margin, a.hold) == (10.0, 0.05, True) and "evader" not in train.anchor
+    assert cfg.algo.hunters.target_entropy == -9.0 and cfg.algo.evader.target_entropy == "auto"
+    trainer = Trainer(cfg)
+    assert trainer.algos["hunters"].anchor_weight == 10.0
+    assert trainer.algos["evader"].anchor_weight == 0.0

@@ -27,7 +27,9 @@ def test_make_trains_recipe_learns_hunters_that_catch_fixed_evaders(tmp_path):
     minutes on one core of a 2-core machine): its hunters catch the scripted
     straight-to-target and potential-field evaders. In the campaign's five A seeds best.pt
     caught them in 100% and 98.2-100% of 500 games each, final.pt in 100% and 95.8-100%
-    (docs/results.md#a-runs). Snapshots and panels here are every so many batches instead
+    (docs/results.md#a-runs); with `anchored`, at these frames, final.pt caught them in 100%
+    and 99.8-100% in 3 seeds of 3 (docs/training.md#anchor-results). Snapshots and panels
+    here are every so many batches instead
     of minutes, so the run is the same on a fast machine and a slow one (the pool of past
     snapshots is part of the evader's opponents)."""
     from rcmac.evaluation.loading import load_algorithms
@@ -35,7 +37,7 @@ def test_make_trains_recipe_learns_hunters_that_catch_fixed_evaders(tmp_path):
 
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         cfg = compose("config", overrides=[
-            "+preset=[make_train,hunt,evader_guided]", "algo=rcmac_hunt",
+            "+preset=[make_train,hunt,evader_guided,anchored]", "algo=rcmac_hunt",
             "train.max_minutes=null", "train.max_frames=480000", "train.num_threads=1",
             "train.progress=false", "train.panel_every_min=null",
             "train.panel_every_batches=150", "train.snapshot_every_min=null",
