@@ -27,7 +27,7 @@ alternate: {}               # {period, start, until, order}: the teams take turn
 jump_start: {}              # per group: {policy, steps, until}: a scripted guide's first steps
 imitate: {}                 # per group: {policy, weight, until}: the actor imitates a scripted guide
 lr_decay: {}                # per group: {start, to}: its learning rates fall from start (a budget share) to to x lr
-anchor: {}                  # per group: {weight}: the actor pulled towards its best policy by the panel (best.pt)
+anchor: {}                  # per group: {weight, margin, hold}: the actor pulled towards its best policy by the panel (best.pt)
 curriculum: {}              # per game parameter: {start, until} (docs/training.md#curriculum)
 # the fixed-opponent panel during training (docs/training.md#the-panel)
 panel_every_min: null

@@ -291,7 +291,8 @@ class TrainConfig:
     imitate: dict[str, Any] = field(default_factory=dict)
     # per group: {start, to} (LrDecayConfig): the group's learning rates fall over the budget
     lr_decay: dict[str, Any] = field(default_factory=dict)
-    # per group: {weight} (AnchorConfig): the actor pulled towards its best policy by the panel
+    # per group: {weight, margin, hold} (AnchorConfig): the actor pulled towards its best
+    # policy by the panel
     anchor: dict[str, Any] = field(default_factory=dict)
     # per game parameter: {start, until} (CurriculumConfig), e.g.
     # {capture_contact_radius: {start: 5, until: 0.5}}; keys: AUVHuntEnv.STAGE_KEYS

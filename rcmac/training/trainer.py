@@ -172,20 +172,14 @@ class Trainer:
         self._imitate = {g: imitate_config(i, f"train.imitate.{g}")
                          for g, i in to_plain(c.train.imitate).items()}
         for g, i in self._imitate.items():
-            if g not in self.learning:
-                raise ValueError(f"train.imitate.{g}: " + (
-                    f"the {g} group does not learn ({self.algos[g].name}); imitation trains a "
-                    "learner's actor" if g in self.algos else "no such group"))
+            self._check_learner("train.imitate", g, "imitation trains a learner's actor")
             members[g] = guide_label(g, members[g], i, self.env)
         # a learner's actor pulled towards its own best policy by the panel (train.anchor);
         # the frozen copy that labels its minibatches exists once the panel has kept one
         self._anchor = {g: anchor_config(a, f"train.anchor.{g}")
                         for g, a in to_plain(c.train.get("anchor") or {}).items()}
         for g, a in self._anchor.items():
-            if g not in self.learning:
-                raise ValueError(f"train.anchor.{g}: " + (
-                    f"the {g} group does not learn ({self.algos[g].name}); the anchor pulls a "
-                    "learner's actor" if g in self.algos else "no such group"))
+            self._check_learner("train.anchor", g, "the anchor pulls a learner's actor")
             self.algos[g].anchor_weight = a.weight
         self._anchors: dict[str, Any] = {}
         self._panel_latest: dict[str, float] = {}  # each group's score at the latest panel
@@ -436,11 +430,12 @@ class Trainer:
         self.timings["panel_s"] = self.timings.get("panel_s", 0.0) + time.perf_counter() - mark
         return results
 
-    def _refresh_anchors(self) -> None:
+    def _refresh_anchors(self, groups=None) -> None:
         """Each anchored group's frozen copy (``train.anchor``) set to its best policy kept by
-        the panel; none for a group without one yet."""
+        the panel (only ``groups``, where given: those whose best has just changed); none for
+        a group without one yet."""
         for g in self._anchor:
-            if g not in self._best_states:
+            if g not in self._best_states or (groups is not None and g not in groups):
                 continue
             if g not in self._anchors:
                 anchor = copy.deepcopy(self.algos[g])
@@ -486,7 +481,7 @@ class Trainer:
                                   "elapsed_s": self.elapsed,
                                   "panel": {k: v for k, v in results.items()
                                             if k.startswith(f"{g}_")}}
-        self._refresh_anchors()
+        self._refresh_anchors(improved)
         panel = {k: v for g in self.best_panel for k, v in self.best_panel[g]["panel"].items()}
         save_checkpoint({"config": to_plain(self.cfg), "kind": "best",
                          "algorithms": {g: self._best_states.get(g, a.state_dict())
@@ -712,6 +707,13 @@ class Trainer:
         if t.max_minutes:
             used.append(self.elapsed / (60 * t.max_minutes))
         return max(used)
+
+    def _check_learner(self, option: str, group: str, why: str) -> None:
+        """``option.group`` is set for a group that must learn: refuse any other, by name."""
+        if group not in self.learning:
+            raise ValueError(f"{option}.{group}: " + (
+                f"the {group} group does not learn ({self.algos[group].name}); {why}"
+                if group in self.algos else "no such group"))
 
     def _check_shaping_gamma(self) -> None:
         """Warn when a learning group is paid a potential-based term (docs/game.md#shaped-rewards)
