@@ -115,6 +115,12 @@ def test_freeze_stops_a_group_and_the_panel_keeps_best_and_leaves_the_rng(tmp_pa
     assert torch.equal(torch.rand(3), expected)  # the panel changed no training randomness
     assert set(results) >= {"hunters_vs_straight@0", "hunters_vs_evasive@0",
                             "evader_vs_intercept@0", "hunters_score", "evader_score"}
+    # the panel's mean game length per group, each game as long as it was played
+    for g in ("hunters", "evader"):
+        cells = [v for k, v in results.items() if k.startswith(f"{g}_vs_")]
+        assert results[f"{g}_steps"] == pytest.approx(
+            sum(c["mean_steps"] for c in cells) / len(cells))
+        assert 1 <= results[f"{g}_steps"] <= cfg.env.game.max_steps
     assert (trainer.run_dir / "checkpoints" / "best.pt").exists()
     row = json.loads((trainer.run_dir / "metrics" / "panel.jsonl").read_text().splitlines()[0])
     assert row["score"] == pytest.approx((results["hunters_score"] + results["evader_score"]) / 2)
@@ -187,6 +193,49 @@ def test_a_group_that_has_not_begun_to_learn_is_not_kept_as_best(tmp_path):
     trainer._keep_best({"hunters_score": 0.1, "evader_score": 0.3})
     assert trainer.best_panel["evader"]["score"] == 0.3
     assert trainer.best_panel["hunters"]["score"] == 0.2
+
+
+def test_equal_panel_scores_keep_the_longer_surviving_evader_and_the_faster_hunters(tmp_path):
+    # an evader caught in every panel game scores 0 at every panel: without a tie-break its
+    # best.pt stayed at its first panel however much longer it came to last
+    from rcmac.evaluation.loading import load_algorithms
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.max_frames=1024")
+    trainer = Trainer(cfg)
+
+    def panel(hunters_steps, evader_steps):
+        return {"hunters_score": 0.5, "hunters_steps": hunters_steps,
+                "evader_score": 0.0, "evader_steps": evader_steps}
+
+    def first_weight(g):
+        return next(iter(trainer.algos[g].parameters())).detach().clone()
+
+    def nudge():
+        with torch.no_grad():
+            for a in trainer.algos.values():
+                for p in a.parameters():
+                    p.add_(0.01)
+
+    trainer._keep_best(panel(200.0, 80.0))
+    nudge()
+    trainer._keep_best(panel(150.0, 70.0))  # the hunters faster, the evader caught sooner
+    hunters_best = first_weight("hunters")
+    nudge()
+    trainer._keep_best(panel(180.0, 250.0))  # the evader lasts longer, the hunters slower
+    evader_best = first_weight("evader")
+    nudge()
+    trainer._keep_best(panel(150.0, 250.0))  # a tie in both: the earlier bests stay
+    assert trainer.best_panel["hunters"]["tiebreak"] == -150.0
+    assert trainer.best_panel["evader"]["tiebreak"] == 250.0
+    _, algos, _ = load_algorithms(trainer.run_dir / "checkpoints" / "best.pt")
+    torch.testing.assert_close(next(iter(algos["hunters"].parameters())), hunters_best)
+    torch.testing.assert_close(next(iter(algos["evader"].parameters())), evader_best)
+    # a higher score still wins over any length
+    trainer._keep_best({"hunters_score": 0.0, "hunters_steps": 1.0,
+                        "evader_score": 0.1, "evader_steps": 10.0})
+    assert trainer.best_panel["evader"]["score"] == 0.1
+    assert trainer.best_panel["hunters"]["tiebreak"] == -150.0
 
 
 def test_a_run_from_before_per_group_bests_resumes_onto_its_best_pt(tmp_path):

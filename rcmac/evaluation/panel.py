@@ -40,14 +40,16 @@ def play_panel(env_cfg, scenario_cfg, algos: Mapping, *, episodes: int,
     ``episodes`` games per opponent and start jitter (m).
 
     Returns ``{"<group>_vs_<opponent>@<jitter>": {capture_rate, capture_rate_ci95, ...},
-    "<group>_score": mean win rate over the panel}``: the hunters win by capturing, the
-    evader by not being captured.
+    "<group>_score": mean win rate over the panel, "<group>_steps": mean game length over
+    the panel}``: the hunters win by capturing, the evader by not being captured; between
+    equal scores the shorter games are the hunters' better ones, the longer the evader's
+    (:func:`panel_rank`).
     """
     out: dict = {}
     scenario = dict(to_plain(scenario_cfg))
     for group in groups if groups is not None else panel_groups(algos):
         other, names = OTHER[group], PANEL[group]
-        wins = []
+        wins, steps = [], []
         for jitter in jitters:
             torch.manual_seed(seed)
             env = make_env(env_cfg, {**scenario, "start_jitter": float(jitter)}, seed=seed,
@@ -62,13 +64,26 @@ def play_panel(env_cfg, scenario_cfg, algos: Mapping, *, episodes: int,
                 s = summarize(block)
                 captured = sum(e.captured for e in block)
                 cell = {key: s[key] for key in ("episodes", "capture_rate", "escape_rate",
-                                                "collision_rate", "timeout_rate",
+                                                "collision_rate", "timeout_rate", "mean_steps",
                                                 "mean_steps_to_capture")}
                 cell["capture_rate_ci95"] = list(wilson_interval(captured, len(block)))
                 out[f"{group}_vs_{name}@{jitter:g}"] = cell
                 wins.append(s["capture_rate"] if group == HUNTERS else 1 - s["capture_rate"])
+                steps.append(s["mean_steps"])
         out[f"{group}_score"] = sum(wins) / len(wins) if wins else math.nan
+        out[f"{group}_steps"] = sum(steps) / len(steps) if steps else math.nan
     return out
+
+
+def panel_rank(results: Mapping, group: str) -> tuple[float, float]:
+    """``(score, tie-break)`` of ``group`` in a panel's results, compared as a tuple when
+    ``best.pt`` is kept: the win rate first; between equal win rates, the hunters' faster
+    captures, the evader's longer survival (an evader caught in every panel game is still
+    better the longer it lasts, so its best.pt is not left at its first panel). The
+    tie-break is 0 where the results carry no game lengths."""
+    steps = results.get(f"{group}_steps", math.nan)
+    tie = 0.0 if math.isnan(steps) else (steps if group == EVADER else -steps)
+    return results.get(f"{group}_score", math.nan), tie
 
 
 def panel_score(results: Mapping) -> float:

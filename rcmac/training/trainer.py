@@ -465,19 +465,28 @@ class Trainer:
         best moment need not be the other's); a group's panel cells, score and counters
         in the file are those of its own best moment. A group that has not begun to learn
         yet (``train.learn_from``) is not a candidate: its untrained policy's score would
-        otherwise stand as its best."""
+        otherwise stand as its best. Equal scores are told apart by the games' lengths
+        (:func:`~rcmac.evaluation.panel.panel_rank`)."""
+        from rcmac.evaluation.panel import panel_rank
+
         used, start = self.budget_used(), self.cfg.train.learn_from
-        improved = [g for g in self.learning
-                    if used >= start.get(g, 0.0)
-                    and not math.isnan(s := results.get(f"{g}_score", math.nan))
-                    and s > self.best_panel.get(g, {}).get("score", -math.inf)]
+
+        def better(g: str) -> bool:
+            score, tie = panel_rank(results, g)
+            kept = self.best_panel.get(g, {})
+            return (used >= start.get(g, 0.0) and not math.isnan(score)
+                    and (score, tie) > (kept.get("score", -math.inf),
+                                        kept.get("tiebreak", -math.inf)))
+
+        improved = [g for g in self.learning if better(g)]
         if not improved:
             return
         self._check_parameters()
         for g in improved:
             self._best_states[g] = {k: v.detach().clone() if torch.is_tensor(v) else v
                                     for k, v in self.algos[g].state_dict().items()}
-            self.best_panel[g] = {"score": results[f"{g}_score"], **self.counters,
+            self.best_panel[g] = {"score": results[f"{g}_score"],
+                                  "tiebreak": panel_rank(results, g)[1], **self.counters,
                                   "elapsed_s": self.elapsed,
                                   "panel": {k: v for k, v in results.items()
                                             if k.startswith(f"{g}_")}}
