@@ -2,6 +2,7 @@
 snapshot pool, schedules that stop one side, and the fixed-opponent panel with best.pt."""
 
 import json
+import math
 
 import pytest
 import torch
@@ -115,12 +116,16 @@ def test_freeze_stops_a_group_and_the_panel_keeps_best_and_leaves_the_rng(tmp_pa
     assert torch.equal(torch.rand(3), expected)  # the panel changed no training randomness
     assert set(results) >= {"hunters_vs_straight@0", "hunters_vs_evasive@0",
                             "evader_vs_intercept@0", "hunters_score", "evader_score"}
-    # the panel's mean game length per group, each game as long as it was played
+    # the panel's mean steps to capture per group, over the cells with a capture
     for g in ("hunters", "evader"):
         cells = [v for k, v in results.items() if k.startswith(f"{g}_vs_")]
-        assert results[f"{g}_steps"] == pytest.approx(
-            sum(c["mean_steps"] for c in cells) / len(cells))
-        assert 1 <= results[f"{g}_steps"] <= cfg.env.game.max_steps
+        assert all(1 <= c["mean_steps"] <= cfg.env.game.max_steps for c in cells)
+        steps = [c["mean_steps_to_capture"] for c in cells
+                 if c["mean_steps_to_capture"] is not None]
+        if steps:
+            assert results[f"{g}_steps_to_capture"] == pytest.approx(sum(steps) / len(steps))
+        else:
+            assert math.isnan(results[f"{g}_steps_to_capture"])
     assert (trainer.run_dir / "checkpoints" / "best.pt").exists()
     row = json.loads((trainer.run_dir / "metrics" / "panel.jsonl").read_text().splitlines()[0])
     assert row["score"] == pytest.approx((results["hunters_score"] + results["evader_score"]) / 2)
@@ -205,8 +210,8 @@ def test_equal_panel_scores_keep_the_longer_surviving_evader_and_the_faster_hunt
     trainer = Trainer(cfg)
 
     def panel(hunters_steps, evader_steps):
-        return {"hunters_score": 0.5, "hunters_steps": hunters_steps,
-                "evader_score": 0.0, "evader_steps": evader_steps}
+        return {"hunters_score": 0.5, "hunters_steps_to_capture": hunters_steps,
+                "evader_score": 0.0, "evader_steps_to_capture": evader_steps}
 
     def first_weight(g):
         return next(iter(trainer.algos[g].parameters())).detach().clone()
@@ -231,11 +236,21 @@ def test_equal_panel_scores_keep_the_longer_surviving_evader_and_the_faster_hunt
     _, algos, _ = load_algorithms(trainer.run_dir / "checkpoints" / "best.pt")
     torch.testing.assert_close(next(iter(algos["hunters"].parameters())), hunters_best)
     torch.testing.assert_close(next(iter(algos["evader"].parameters())), evader_best)
-    # a higher score still wins over any length
-    trainer._keep_best({"hunters_score": 0.0, "hunters_steps": 1.0,
-                        "evader_score": 0.1, "evader_steps": 10.0})
+    # a higher score still wins over any length, and a panel without a capture has no
+    # tie-break to win one with
+    trainer._keep_best({"hunters_score": 0.0, "hunters_steps_to_capture": 1.0,
+                        "evader_score": 0.1, "evader_steps_to_capture": 10.0})
     assert trainer.best_panel["evader"]["score"] == 0.1
     assert trainer.best_panel["hunters"]["tiebreak"] == -150.0
+    trainer._keep_best({"hunters_score": 0.5, "hunters_steps_to_capture": math.nan,
+                        "evader_score": 0.1, "evader_steps_to_capture": math.nan})
+    assert trainer.best_panel["hunters"]["tiebreak"] == -150.0
+    assert trainer.best_panel["evader"]["tiebreak"] == 10.0
+    # equal rates reached by other sums are equal: (0.1 + 0.1 + 0.1) / 0.6 against 0.5
+    assert (0.1 + 0.1 + 0.1) / 0.6 != 0.5
+    trainer._keep_best({"hunters_score": (0.1 + 0.1 + 0.1) / 0.6,
+                        "hunters_steps_to_capture": 140.0})
+    assert trainer.best_panel["hunters"]["tiebreak"] == -140.0
 
 
 def test_a_run_from_before_per_group_bests_resumes_onto_its_best_pt(tmp_path):

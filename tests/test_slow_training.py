@@ -37,7 +37,7 @@ def test_make_trains_recipe_learns_hunters_that_catch_fixed_evaders(tmp_path):
 
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         cfg = compose("config", overrides=[
-            "+preset=[make_train,hunt,evader_guided,anchored]", "algo=rcmac_hunt",
+            "+preset=[make_train,hunt,evader_guided,anchored,evader_precise]", "algo=rcmac_hunt",
             "train.max_minutes=null", "train.max_frames=480000", "train.num_threads=1",
             "train.progress=false", "train.panel_every_min=null",
             "train.panel_every_batches=150", "train.snapshot_every_min=null",

@@ -40,10 +40,10 @@ def play_panel(env_cfg, scenario_cfg, algos: Mapping, *, episodes: int,
     ``episodes`` games per opponent and start jitter (m).
 
     Returns ``{"<group>_vs_<opponent>@<jitter>": {capture_rate, capture_rate_ci95, ...},
-    "<group>_score": mean win rate over the panel, "<group>_steps": mean game length over
-    the panel}``: the hunters win by capturing, the evader by not being captured; between
-    equal scores the shorter games are the hunters' better ones, the longer the evader's
-    (:func:`panel_rank`).
+    "<group>_score": mean win rate over the panel, "<group>_steps_to_capture": the mean over
+    the cells with a capture of their mean steps to capture (NaN with none)}``: the hunters
+    win by capturing, the evader by not being captured; between equal scores the hunters'
+    faster captures and the evader's later ones are the better (:func:`panel_rank`).
     """
     out: dict = {}
     scenario = dict(to_plain(scenario_cfg))
@@ -69,21 +69,24 @@ def play_panel(env_cfg, scenario_cfg, algos: Mapping, *, episodes: int,
                 cell["capture_rate_ci95"] = list(wilson_interval(captured, len(block)))
                 out[f"{group}_vs_{name}@{jitter:g}"] = cell
                 wins.append(s["capture_rate"] if group == HUNTERS else 1 - s["capture_rate"])
-                steps.append(s["mean_steps"])
+                if s["mean_steps_to_capture"] is not None:
+                    steps.append(s["mean_steps_to_capture"])
         out[f"{group}_score"] = sum(wins) / len(wins) if wins else math.nan
-        out[f"{group}_steps"] = sum(steps) / len(steps) if steps else math.nan
+        out[f"{group}_steps_to_capture"] = sum(steps) / len(steps) if steps else math.nan
     return out
 
 
 def panel_rank(results: Mapping, group: str) -> tuple[float, float]:
     """``(score, tie-break)`` of ``group`` in a panel's results, compared as a tuple when
-    ``best.pt`` is kept: the win rate first; between equal win rates, the hunters' faster
-    captures, the evader's longer survival (an evader caught in every panel game is still
-    better the longer it lasts, so its best.pt is not left at its first panel). The
-    tie-break is 0 where the results carry no game lengths."""
-    steps = results.get(f"{group}_steps", math.nan)
-    tie = 0.0 if math.isnan(steps) else (steps if group == EVADER else -steps)
-    return results.get(f"{group}_score", math.nan), tie
+    ``best.pt`` is kept: the win rate first (rounded to 9 decimals, so that equal rates
+    reached by other sums are equal); between equal win rates, the hunters' faster captures,
+    the evader's later ones (an evader caught in every panel game is still better the longer
+    it lasts, so its best.pt is not left at its first panel). The tie-break is ``-inf``,
+    below any length, where the panel had no capture or the results carry no lengths."""
+    score = results.get(f"{group}_score", math.nan)
+    steps = results.get(f"{group}_steps_to_capture", math.nan)
+    tie = -math.inf if math.isnan(steps) else (steps if group == EVADER else -steps)
+    return (score if math.isnan(score) else round(score, 9)), tie
 
 
 def panel_score(results: Mapping) -> float:

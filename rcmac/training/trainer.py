@@ -485,8 +485,8 @@ class Trainer:
         for g in improved:
             self._best_states[g] = {k: v.detach().clone() if torch.is_tensor(v) else v
                                     for k, v in self.algos[g].state_dict().items()}
-            self.best_panel[g] = {"score": results[f"{g}_score"],
-                                  "tiebreak": panel_rank(results, g)[1], **self.counters,
+            score, tie = panel_rank(results, g)
+            self.best_panel[g] = {"score": score, "tiebreak": tie, **self.counters,
                                   "elapsed_s": self.elapsed,
                                   "panel": {k: v for k, v in results.items()
                                             if k.startswith(f"{g}_")}}

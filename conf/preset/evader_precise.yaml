@@ -1,0 +1,16 @@
+# @package _global_
+# The evader's entropy target at -9 (-3 per action component), as the hunters' in
+# `anchored`, reached from a temperature of 0.001 (docs/training.md#evader-precise,
+# measured: #make-train-precise). At the default target (-3) the evader's heading action
+# sits saturated (|loc| ~4 before the tanh) and SAC's entropy budget goes into its speed
+# actions (a standard deviation of 0.76 on the surge change, whose mean is 0): sampled, its
+# break turn was caught by the intercept hunters in every game while its mean action
+# escaped; the noise was its actor's own, not its competitor model's
+# (bench/noise_sources.py). From the recipe's temperature, 0.01, the entropy took about 5
+# of the evader's 6 minutes of learning in `make train` to come down to -8; from 0.001,
+# about 1. Part of `make train`:
+#   rcmac-train '+preset=[make_train,hunt,evader_guided,anchored,evader_precise]' algo=rcmac_hunt
+algo:
+  evader:
+    target_entropy: -9.0
+    alpha_init: 0.001
