@@ -6,9 +6,9 @@
 # actions (a standard deviation of 0.76 on the surge change, whose mean is 0): sampled, its
 # break turn was caught by the intercept hunters in every game while its mean action
 # escaped; the noise was its actor's own, not its competitor model's
-# (bench/noise_sources.py). From the recipe's temperature, 0.01, the entropy took about 5
-# of the evader's 6 minutes of learning in `make train` to come down to -8; from 0.001,
-# about 1. Part of `make train`:
+# (bench/noise_sources.py). From the recipe's temperature, 0.01, the entropy first reached
+# -8 after 3.7-5.7 of the evader's 6 minutes of learning in `make train`; from 0.001, after
+# 0.1-0.4. Part of `make train`:
 #   rcmac-train '+preset=[make_train,hunt,evader_guided,anchored,evader_precise]' algo=rcmac_hunt
 algo:
   evader:
