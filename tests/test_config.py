@@ -106,3 +106,18 @@ def test_eval_job_defaults_equal_the_training_eval_defaults():
     shared = set(job) & set(train)
     assert shared >= {"episodes", "deterministic", "hunters", "evader", "seed"}
     assert {k: job[k] for k in shared} == {k: train[k] for k in shared}
+
+
+def test_train_config_leaves_the_mapping_it_was_built_from_as_it_was():
+    # TrainConfig fills in each play, imitate, anchor... entry's defaults on mappings of its
+    # own: a config a user (or a test) built it from keeps the keys they wrote
+    from rcmac.training.config import TrainConfig
+
+    given = OmegaConf.create({
+        "play": {"evader": {"current": 0.5, "scripted": {"evasive": 0.5}}},
+        "anchor": {"hunters": {"weight": 10.0}}, "panel_every_batches": 5,
+        "curriculum": {"start_scale": {"start": 0.5, "until": 0.5}}})
+    before = OmegaConf.to_container(given)
+    train = TrainConfig(**{k: v for k, v in given.items()})
+    assert OmegaConf.to_container(given) == before
+    assert train.play["evader"].prioritize == 0.0 and train.anchor["hunters"].weight == 10.0

@@ -312,6 +312,10 @@ class TrainConfig:
                      "log_every_batches", "keep_checkpoints", "capture_window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"train.{name}={getattr(self, name)}: must be >= 1")
+        # new mappings: the config these came from (a DictConfig's nodes) is left as it was
+        self.play, self.jump_start, self.imitate, self.lr_decay, self.anchor, self.curriculum = (
+            dict(m) for m in (self.play, self.jump_start, self.imitate, self.lr_decay,
+                              self.anchor, self.curriculum))
         for g, p in self.play.items():
             self.play[g] = play_config(p, f"train.play.{g}")
         for g, j in self.jump_start.items():
