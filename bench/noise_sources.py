@@ -38,8 +38,10 @@ WAYS = (("both sampled", False, False), ("rho mean, actor sampled", True, False)
 
 
 class PartlyMean(RCMACPolicy):
-    """An RCMAC policy on another's modules, with either draw replaced by its mean; under a
-    deterministic exploration type both are means, as in :class:`RCMACPolicy`."""
+    """An RCMAC policy on another's modules whose chosen draws get zero noise (their mean,
+    ``tanh(loc)``), through :meth:`RCMACPolicy.act`'s own noise arguments; under a
+    deterministic exploration type both are means. With ``record`` (a list) it appends the
+    actor's pre-tanh ``(loc, log_std)``, flattened to ``[-1, action_dim]``, at each step."""
 
     def __init__(self, base: RCMACPolicy, rho_mean: bool, actor_mean: bool, record=None):
         super().__init__(base.actor, base.competitor, observation_key=base.observation_key,
@@ -48,13 +50,16 @@ class PartlyMean(RCMACPolicy):
         self.rho_mean, self.actor_mean, self.record = rho_mean, actor_mean, record
 
     def act(self, observation, *, deterministic=None, competitor_noise=None, actor_noise=None):
-        det = self._deterministic() if deterministic is None else deterministic
-        predicted = self.competitor.sample(observation, deterministic=det or self.rho_mean).action
+        def zeros(net):
+            return observation.new_zeros(*observation.shape[:-1], net.out_dim)
+
+        action, predicted = super().act(
+            observation, deterministic=deterministic,
+            competitor_noise=zeros(self.competitor) if self.rho_mean else competitor_noise,
+            actor_noise=zeros(self.actor) if self.actor_mean else actor_noise)
         if self.record is not None:
             loc, log_std = self.actor(observation, predicted)
             self.record.append((loc.reshape(-1, loc.shape[-1]), log_std.reshape(-1, loc.shape[-1])))
-        action = self.actor.sample(observation, predicted,
-                                   deterministic=det or self.actor_mean).action
         return action, predicted
 
 

@@ -312,31 +312,27 @@ class TrainConfig:
                      "log_every_batches", "keep_checkpoints", "capture_window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"train.{name}={getattr(self, name)}: must be >= 1")
-        # new mappings: the config these came from (a DictConfig's nodes) is left as it was
-        self.play, self.jump_start, self.imitate, self.lr_decay, self.anchor, self.curriculum = (
-            dict(m) for m in (self.play, self.jump_start, self.imitate, self.lr_decay,
-                              self.anchor, self.curriculum))
-        for g, p in self.play.items():
-            self.play[g] = play_config(p, f"train.play.{g}")
-        for g, j in self.jump_start.items():
-            self.jump_start[g] = jump_start_config(j, f"train.jump_start.{g}")
-        for g, i in self.imitate.items():
-            self.imitate[g] = imitate_config(i, f"train.imitate.{g}")
-        for g, d in self.lr_decay.items():
-            self.lr_decay[g] = lr_decay_config(d, f"train.lr_decay.{g}")
-        for g, a in self.anchor.items():
-            self.anchor[g] = anchor_config(a, f"train.anchor.{g}")
+        # new mappings, so the config these came from (a DictConfig's nodes) is left as it was
+        self.play = {g: play_config(p, f"train.play.{g}") for g, p in self.play.items()}
+        self.jump_start = {g: jump_start_config(j, f"train.jump_start.{g}")
+                           for g, j in self.jump_start.items()}
+        self.imitate = {g: imitate_config(i, f"train.imitate.{g}")
+                        for g, i in self.imitate.items()}
+        self.lr_decay = {g: lr_decay_config(d, f"train.lr_decay.{g}")
+                         for g, d in self.lr_decay.items()}
+        self.anchor = {g: anchor_config(a, f"train.anchor.{g}") for g, a in self.anchor.items()}
         if self.anchor and not (self.panel_every_min or self.panel_every_batches):
             raise ValueError(f"train.anchor: {sorted(self.anchor)} pulled towards the panel's "
                              "best policy, but there is no panel during training; set "
                              "train.panel_every_min or train.panel_every_batches")
         from rcmac.envs.auv_hunt import AUVHuntEnv
 
-        for k, v in self.curriculum.items():
+        for k in self.curriculum:
             if k not in AUVHuntEnv.STAGE_KEYS:
                 raise ValueError(f"train.curriculum.{k}: not a parameter a curriculum can move;"
                                  f" choose from {', '.join(AUVHuntEnv.STAGE_KEYS)}")
-            self.curriculum[k] = curriculum_config(v, f"train.curriculum.{k}")
+        self.curriculum = {k: curriculum_config(v, f"train.curriculum.{k}")
+                           for k, v in self.curriculum.items()}
         for g, f in self.freeze.items():
             if not 0 <= f <= 1:
                 raise ValueError(f"train.freeze.{g}={f}: a share of the budget in [0, 1]")

@@ -470,22 +470,18 @@ class Trainer:
         from rcmac.evaluation.panel import panel_rank
 
         used, start = self.budget_used(), self.cfg.train.learn_from
-
-        def better(g: str) -> bool:
-            score, tie = panel_rank(results, g)
-            kept = self.best_panel.get(g, {})
-            return (used >= start.get(g, 0.0) and not math.isnan(score)
-                    and (score, tie) > (kept.get("score", -math.inf),
-                                        kept.get("tiebreak", -math.inf)))
-
-        improved = [g for g in self.learning if better(g)]
+        rank = {g: panel_rank(results, g) for g in self.learning}
+        improved = [g for g in self.learning
+                    if used >= start.get(g, 0.0) and not math.isnan(rank[g][0])
+                    and rank[g] > (self.best_panel.get(g, {}).get("score", -math.inf),
+                                   self.best_panel.get(g, {}).get("tiebreak", -math.inf))]
         if not improved:
             return
         self._check_parameters()
         for g in improved:
             self._best_states[g] = {k: v.detach().clone() if torch.is_tensor(v) else v
                                     for k, v in self.algos[g].state_dict().items()}
-            score, tie = panel_rank(results, g)
+            score, tie = rank[g]
             self.best_panel[g] = {"score": score, "tiebreak": tie, **self.counters,
                                   "elapsed_s": self.elapsed,
                                   "panel": {k: v for k, v in results.items()
