@@ -34,3 +34,4 @@ panel_every_min: null
 panel_every_batches: null   # ... or every this many collected batches (the same frames apart under any load)
 panel_episodes: 50          # games per scripted opponent and start
 panel_jitters: [0.0, 10.0]
+panel_at_end: true          # with a panel during training, one more after the last batch: best.pt may be the final policy

@@ -302,6 +302,9 @@ class TrainConfig:
     panel_every_batches: int | None = None  # ... or every this many collected batches
     panel_episodes: int = 50  # games per scripted opponent and start
     panel_jitters: list[float] = field(default_factory=lambda: [0.0, 10.0])
+    # with a panel during training, one more after the last batch (outside the budget), so
+    # that best.pt is chosen among every policy up to the final one
+    panel_at_end: bool = True
 
     def __post_init__(self):
         check_finite(self, "train.")  # (null, not inf, means "no limit")

@@ -183,6 +183,7 @@ class Trainer:
             self.algos[g].anchor_weight = a.weight
         self._anchors: dict[str, Any] = {}
         self._panel_latest: dict[str, float] = {}  # each group's score at the latest panel
+        self._panel_batches: int | None = None  # counters["batches"] at the latest panel
         self._anchor_held: set[str] = set()  # groups whose pull has been switched on for good
         self._check_shaping_gamma()
         # the teams take turns learning (train.alternate); a run saved before the option
@@ -341,6 +342,7 @@ class Trainer:
             "pending_losses": {k: torch.stack(v) for k, v in self._losses.items()},
             "best_panel": dict(self.best_panel),
             "panel_latest": dict(self._panel_latest),
+            "panel_batches": self._panel_batches,
             "anchor_held": sorted(self._anchor_held),
         }
 
@@ -356,6 +358,7 @@ class Trainer:
         self._losses = {k: list(v) for k, v in _to(state["pending_losses"], self.device).items()}
         self.best_panel = dict(state.get("best_panel", {}))
         self._panel_latest = dict(state.get("panel_latest", {}))
+        self._panel_batches = state.get("panel_batches")
         self._anchor_held = set(state.get("anchor_held", ()))
         self._best_states = {}
         best = self.run_dir / "checkpoints" / "best.pt"
@@ -424,6 +427,7 @@ class Trainer:
         self.logger.log_panel({**results, "score": score}, step=self.counters["frames"])
         self._panel_latest.update({g: results[f"{g}_score"] for g in self.learning
                                    if f"{g}_score" in results})
+        self._panel_batches = self.counters["batches"]
         self._keep_best(results)
         self._anchor_held |= {g for g, a in self._anchor.items()
                               if a.hold and self._fallen(g, a.margin)}
@@ -592,6 +596,7 @@ class Trainer:
             self._collector = None
             bar.close()
         try:
+            self._panel_at_end()
             final = self.save("final")
         except BaseException:
             self.logger.finish()
@@ -604,6 +609,17 @@ class Trainer:
                    "checkpoint": str(final)}
         (self.run_dir / "metrics" / "train_summary.json").write_text(json.dumps(summary, indent=2))
         return summary
+
+    def _panel_at_end(self) -> None:
+        """The panel once more after the last batch (``train.panel_at_end``), where a panel
+        runs during training and none has been played at this batch yet (a finished run
+        resumed plays none again): ``best.pt`` is then chosen among every policy up to
+        ``final.pt``'s, and a skill learned after the last timed panel is not lost to it."""
+        t = self.cfg.train
+        during = t.panel_every_min or t.get("panel_every_batches")
+        if (t.get("panel_at_end", False) and during and self.learning
+                and self._panel_batches != self.counters["batches"]):
+            self.panel()
 
     def throughput(self) -> dict[str, float]:
         """Frames/s and update rounds/s over the run's wall time, and how that time split:
