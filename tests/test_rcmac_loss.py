@@ -86,10 +86,18 @@ def perturb_online_critic(loss):
 # ------------------------------------------------------------ plain-torch reference
 
 
-def lp_tanh(u, loc, log_std):
-    """log p(tanh(u)) with torch.distributions and the naive Jacobian (fine for moderate u)."""
-    base = Normal(loc, log_std.exp()).log_prob(u).sum(-1, keepdim=True)
-    return base - torch.log(1 - torch.tanh(u) ** 2).sum(-1, keepdim=True)
+def lp_tanh(u, loc, log_std, *, per_component=False):
+    """log p(tanh(u)) with torch.distributions and the naive Jacobian (fine for moderate u);
+    each component's factor alone with ``per_component``."""
+    parts = Normal(loc, log_std.exp()).log_prob(u) - torch.log(1 - torch.tanh(u) ** 2)
+    return parts if per_component else parts.sum(-1, keepdim=True)
+
+
+def alpha_lp(loss, alpha, u, loc, log_std):
+    """alpha log pi: one alpha for the sum, or sum_k alpha_k log pi_k (alpha_per_component)."""
+    if loss.alpha_per_component:
+        return (alpha * lp_tanh(u, loc, log_std, per_component=True)).sum(-1, keepdim=True)
+    return alpha * lp_tanh(u, loc, log_std)
 
 
 def reference(loss, nets, td, noise, *, rho_action="fresh"):
@@ -106,7 +114,7 @@ def reference(loss, nets, td, noise, *, rho_action="fresh"):
         v = loc_a + ls_a.exp() * noise["next_actor"]
         target = {k: t.detach() for k, t in loss.target_qvalue_network_params.flatten_keys(".").items()}
         q_t = torch.func.functional_call(critic, target, (nx["state"], torch.tanh(v), torch.tanh(u)))
-        V = q_t.min(0).values - alpha * lp_tanh(v, loc_a, ls_a) - beta * log_ratio
+        V = q_t.min(0).values - alpha_lp(loss, alpha, v, loc_a, ls_a) - beta * log_ratio
         y = nx["hunters", "reward"] + gamma * (1 - nx["hunters", "terminated"].float()) * V
     q = critic(state, act, other)
     j_q = (0.5 * (q - y) ** 2).sum(0).mean()
@@ -119,18 +127,23 @@ def reference(loss, nets, td, noise, *, rho_action="fresh"):
     loc_a, ls_a = actor(obs, a_hat.detach())
     v = loc_a + ls_a.exp() * noise["actor"]
     log_pi = lp_tanh(v, loc_a, ls_a)
-    j_pi = (alpha * log_pi - critic(state, torch.tanh(v), a_hat.detach()).min(0).values).mean()
+    j_pi = (alpha_lp(loss, alpha, v, loc_a, ls_a)
+            - critic(state, torch.tanh(v), a_hat.detach()).min(0).values).mean()
     loc_a2, ls_a2 = actor(obs, a_hat)
     if rho_action == "fresh":
         v2 = loc_a2 + ls_a2.exp() * noise["actor"]
-        a_i, log_pi2 = torch.tanh(v2), lp_tanh(v2, loc_a2, ls_a2)
     else:
-        a_i, log_pi2 = act, lp_tanh(torch.atanh(act), loc_a2, ls_a2)
-    j_rho = (beta * log_ratio - critic(state, a_i, a_hat).min(0).values + alpha * log_pi2).mean()
+        v2 = torch.atanh(act)
+    a_i, alpha_log_pi2 = torch.tanh(v2), alpha_lp(loss, alpha, v2, loc_a2, ls_a2)
+    j_rho = (beta * log_ratio - critic(state, a_i, a_hat).min(0).values + alpha_log_pi2).mean()
     # J_P
     loc_p, ls_p = prior(obs)
     j_p = -lp_tanh(torch.atanh(other), loc_p, ls_p).mean()
-    j_alpha = -(loss.log_alpha * (log_pi.detach() + loss.target_entropy)).mean()
+    if loss.alpha_per_component:  # each component's alpha towards target / ACT
+        parts = lp_tanh(v, loc_a, ls_a, per_component=True).detach()
+        j_alpha = -(loss.log_alpha * (parts + loss.target_entropy)).sum(-1).mean()
+    else:
+        j_alpha = -(loss.log_alpha * (log_pi.detach() + loss.target_entropy)).mean()
     return {"loss_qvalue": j_q, "loss_actor": j_pi, "loss_competitor": j_rho, "loss_prior": j_p,
             "loss_alpha": j_alpha, "entropy": -log_pi.detach().mean(),
             "competitor_mse": ((torch.tanh(loc_r) - other) ** 2).detach().mean(),
@@ -140,9 +153,14 @@ def reference(loss, nets, td, noise, *, rho_action="fresh"):
 
 @pytest.mark.parametrize("share", [False, True])
 @pytest.mark.parametrize("rho_action", ["fresh", "buffer"])
-def test_losses_match_formulas(share, rho_action):
-    loss, nets = make_loss(share, rho_action=rho_action, gamma=0.9, beta=0.7, alpha_init=0.3)
+@pytest.mark.parametrize("per_component", [False, True])
+def test_losses_match_formulas(share, rho_action, per_component):
+    loss, nets = make_loss(share, rho_action=rho_action, gamma=0.9, beta=0.7, alpha_init=0.3,
+                           alpha_per_component=per_component, target_entropy=-4.5)
     perturb_online_critic(loss)
+    if per_component:  # a different weight on each component
+        with torch.no_grad():
+            loss.log_alpha.copy_(torch.tensor([0.1, 0.5, 2.0]).log())
     td = make_batch()
     assert td["next", "hunters", "terminated"].any() and not td["next", "hunters", "terminated"].all()
     noise = fix_noise(loss)
@@ -470,3 +488,48 @@ def test_an_unconditioned_actor_ignores_what_it_is_told_of_the_others():
     actor.conditioned = True
     assert not torch.allclose(actor(obs, torch.ones(B, N, OTHER))[0],
                               actor(obs, -torch.ones(B, N, OTHER))[0])
+
+
+def test_alpha_per_component_holds_each_component_at_its_share_of_the_target():
+    # one weight per action component: a component with less entropy than its share of the
+    # target (a saturated heading) gets its weight raised while one with more (a wide speed
+    # action) gets its weight lowered, where one weight for the sum would move both alike
+    loss, _ = make_loss(alpha_per_component=True, target_entropy=-4.5, alpha_init=0.2)
+    assert loss.log_alpha.shape == (ACT,)
+    torch.testing.assert_close(loss.target_entropy, torch.full((ACT,), -1.5))
+    td = make_batch()
+    fix_noise(loss)
+    with torch.no_grad():  # the actor's last layer: component 0 saturated and narrow, 1 wide
+        last = loss.actor_network_params["net", "layers", "2"]
+        last["weight"].zero_()
+        last["bias"].copy_(torch.tensor([6.0, 0.0, 0.0, -3.0, 1.0, -2.0]))  # loc, then log_std
+    out = loss(td)
+    entropy = torch.stack([out[f"entropy_{k}"] for k in range(ACT)])
+    assert entropy[0] < -1.5 < entropy[1]
+    torch.testing.assert_close(entropy.sum(), out["entropy"], rtol=1e-5, atol=1e-5)
+    (grad,) = torch.autograd.grad(out["loss_alpha"], [loss.log_alpha])
+    assert grad[0] < 0 < grad[1]  # gradient descent raises alpha_0 and lowers alpha_1
+    assert set(loss.out_keys) >= {"alpha_0", "entropy_2"}
+    with torch.no_grad():
+        loss.log_alpha.copy_(torch.tensor([0.1, 0.5, 2.0]).log())
+    torch.testing.assert_close(out["alpha"], torch.tensor(0.2))  # the mean of the weights
+    torch.testing.assert_close(loss(td)["alpha_2"], torch.tensor(2.0))
+    # the fused pass of training: the same values
+    sep, fus = loss(td), loss(td, fused=True)
+    for key in sep.keys():
+        torch.testing.assert_close(fus[key], sep[key], rtol=1e-5, atol=1e-6, msg=key)
+
+
+def test_equal_per_component_alphas_are_one_alpha():
+    one, _ = make_loss(alpha_init=0.3, target_entropy=-4.5)
+    each, _ = make_loss(alpha_init=0.3, target_entropy=-4.5, alpha_per_component=True)
+    td = make_batch()
+    noise = fix_noise(one)
+    each._draw_noise = lambda *a, **k: noise
+    a, b = one(td), each(td)
+    for key in ("loss_qvalue", "loss_actor", "loss_competitor", "entropy", "alpha"):
+        torch.testing.assert_close(b[key], a[key], msg=key)
+    # the summed alpha loss's gradient is the sum of the per-component ones
+    (g_one,) = torch.autograd.grad(a["loss_alpha"], [one.log_alpha])
+    (g_each,) = torch.autograd.grad(b["loss_alpha"], [each.log_alpha])
+    torch.testing.assert_close(g_each.sum(), g_one)

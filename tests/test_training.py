@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 from hydra import compose, initialize_config_dir
 
 from rcmac.checkpoint import CheckpointError, load_checkpoint
@@ -266,3 +267,24 @@ def test_resume_with_another_capture_threshold_goes_on(tmp_path):
     assert again.capture_reached_s is None
     again.train()
     assert again.counters["batches"] > done["batches"]
+
+
+def test_an_alpha_per_action_component_trains_logs_and_loads(tmp_path):
+    # algo.<group>.alpha_per_component: one tuned weight per action component, each logged
+    # with its component's entropy, kept in the checkpoint and loaded by the evaluation
+    from rcmac.evaluation.loading import load_algorithms
+
+    run_training(compose_cfg(tmp_path, "algo.evader.alpha_per_component=true",
+                             "algo.evader.target_entropy=-6"))
+    header = (tmp_path / "metrics" / "train.csv").read_text().splitlines()[0].split(",")
+    for k in range(3):
+        assert f"evader/alpha_{k}" in header and f"evader/entropy_{k}" in header
+    assert "hunters/alpha_0" not in header and "hunters/alpha" in header
+    ckpt = load_checkpoint(tmp_path / "checkpoints" / "final.pt")
+    assert ckpt["algorithms"]["evader"]["loss.log_alpha"].shape == (3,)
+    assert ckpt["algorithms"]["hunters"]["loss.log_alpha"].shape == ()
+    _, algos, _ = load_algorithms(tmp_path / "checkpoints" / "final.pt")
+    loss = algos["evader"].loss
+    assert loss.alpha_per_component and loss.alpha.shape == (3,)
+    assert loss.target_entropy.tolist() == [-2.0, -2.0, -2.0]
+    torch.testing.assert_close(loss.log_alpha.detach(), ckpt["algorithms"]["evader"]["loss.log_alpha"])

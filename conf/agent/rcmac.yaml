@@ -7,6 +7,7 @@ beta: 1.0              # coefficient of log rho - log P
 alpha_init: 0.2        # entropy weight (tuned towards target_entropy unless fixed_alpha)
 fixed_alpha: false
 target_entropy: auto   # -action_dim
+alpha_per_component: false  # true: one alpha per action component, each towards target_entropy / action_dim (docs/algorithm.md#alpha-per-component)
 rho_action: fresh      # fresh | buffer: a_i in J_rho
 competitor_mode: paper # paper | adversarial
 num_cells: [256, 256]

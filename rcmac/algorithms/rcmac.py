@@ -63,6 +63,10 @@ class RCMACConfig(SoftLearnerConfig):
     # reparameterised draw at a fresh draw of rho (sample: the action it plays in training
     # games, so the pull also shrinks the actor's spread; docs/training.md#imitation)
     imitate_at: str = "rho_mean"
+    # one entropy weight per action component, each towards target_entropy / action_dim for
+    # its own component (docs/algorithm.md#alpha-per-component): a saturated heading's very
+    # negative entropy then leaves no room for a wide spread on the speeds
+    alpha_per_component: bool = False
 
     def __post_init__(self):
         super().__post_init__()
@@ -99,7 +103,8 @@ class RCMAC(Algorithm):
             actor, competitor, prior, critic, group=spec.group,
             gamma=cfg.gamma ** cfg.n_step, beta=cfg.beta,  # n-step: the bootstrap's gamma^n
             alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
-            target_entropy=cfg.target_entropy, rho_action=cfg.rho_action,
+            target_entropy=cfg.target_entropy, alpha_per_component=cfg.alpha_per_component,
+            rho_action=cfg.rho_action,
             competitor_mode=cfg.competitor_mode, opponent_mask=spec.opponent_mask,
             prior_in_forward=cfg.prior_window is None, loss_function=cfg.loss_function,
             target_other_action=cfg.target_other_action,

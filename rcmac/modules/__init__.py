@@ -8,6 +8,7 @@ from rcmac.modules.distributions import (
     safe_atanh,
     tanh_log_abs_det_jacobian,
     tanh_normal_log_prob,
+    tanh_normal_log_prob_components,
     tanh_normal_log_prob_pre_tanh,
     tanh_normal_sample,
 )
@@ -47,6 +48,7 @@ __all__ = [
     "safe_atanh",
     "tanh_log_abs_det_jacobian",
     "tanh_normal_log_prob",
+    "tanh_normal_log_prob_components",
     "tanh_normal_log_prob_pre_tanh",
     "tanh_normal_sample",
 ]

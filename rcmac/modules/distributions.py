@@ -38,6 +38,7 @@ __all__ = [
     "safe_atanh",
     "tanh_log_abs_det_jacobian",
     "tanh_normal_log_prob",
+    "tanh_normal_log_prob_components",
     "tanh_normal_log_prob_pre_tanh",
     "tanh_normal_sample",
 ]
@@ -63,15 +64,30 @@ class TanhNormalSample(NamedTuple):
     log_std: Tensor
 
 
+def _normal_log_prob_components(u: Tensor, loc: Tensor, log_std: Tensor) -> Tensor:
+    z = (u - loc) * torch.exp(-log_std)
+    return -0.5 * z.pow(2) - log_std - _LOG_SQRT_2PI
+
+
+def _tanh_log_abs_det_jacobian_components(u: Tensor) -> Tensor:
+    return 2.0 * (_LOG2 - u - F.softplus(-2.0 * u))
+
+
 def normal_log_prob(u: Tensor, loc: Tensor, log_std: Tensor) -> Tensor:
     """Diagonal Gaussian log-density of ``u``, summed over the last dim (keepdim)."""
-    z = (u - loc) * torch.exp(-log_std)
-    return (-0.5 * z.pow(2) - log_std - _LOG_SQRT_2PI).sum(-1, keepdim=True)
+    return _normal_log_prob_components(u, loc, log_std).sum(-1, keepdim=True)
 
 
 def tanh_log_abs_det_jacobian(u: Tensor) -> Tensor:
     """``sum_k log(1 - tanh(u_k)^2)`` computed stably from the pre-tanh value (keepdim)."""
-    return (2.0 * (_LOG2 - u - F.softplus(-2.0 * u))).sum(-1, keepdim=True)
+    return _tanh_log_abs_det_jacobian_components(u).sum(-1, keepdim=True)
+
+
+def tanh_normal_log_prob_components(u: Tensor, loc: Tensor, log_std: Tensor) -> Tensor:
+    """``log p(tanh(u_k))`` of each action component alone (the diagonal tanh-Gaussian's
+    factors, not summed: shape of ``u``), from the pre-tanh value ``u``; their sum over the
+    last dimension is :func:`tanh_normal_log_prob_pre_tanh`."""
+    return _normal_log_prob_components(u, loc, log_std) - _tanh_log_abs_det_jacobian_components(u)
 
 
 def tanh_normal_log_prob_pre_tanh(u: Tensor, loc: Tensor, log_std: Tensor) -> Tensor:

@@ -20,7 +20,9 @@ from torchrl.objectives.common import LossModule
 from rcmac.modules.distributions import (
     TanhNormalSample,
     normal_log_prob,
+    safe_atanh,
     tanh_normal_log_prob,
+    tanh_normal_log_prob_components,
     tanh_normal_sample,
 )
 from rcmac.modules.networks import (
@@ -170,6 +172,13 @@ class RCMACLoss(LossModule):
             e.g. for an annealing schedule). Default ``False`` (tuned as in SAC).
         target_entropy (float or "auto"): target of the tuned alpha; ``"auto"`` is
             ``-action_dim`` (per agent).
+        alpha_per_component (bool): one entropy weight per action component, each tuned
+            towards ``target_entropy / action_dim`` for its own component's entropy, in place
+            of one weight for their sum (not in the paper; docs/algorithm.md#alpha-per-component).
+            A saturated component's tanh Jacobian makes its entropy very negative, and with one
+            weight for the sum the others then keep a wide spread; with one weight each, every
+            component is held at its own share. ``alpha`` and ``set_alpha`` then hold one
+            value per component. Default ``False``.
         rho_action ("fresh" | "buffer"): which :math:`a_i` enters :math:`J_\rho`.
         competitor_mode ("paper" | "adversarial"): see above.
         opponent_mask (bool tensor-like, optional): which components of :math:`a_{-i}` belong
@@ -302,6 +311,7 @@ class RCMACLoss(LossModule):
         max_alpha: float | None = None,
         fixed_alpha: bool = False,
         target_entropy: float | str = "auto",
+        alpha_per_component: bool = False,
         rho_action: str = "fresh",
         competitor_mode: str = "paper",
         opponent_mask: Tensor | Sequence | None = None,
@@ -353,7 +363,10 @@ class RCMACLoss(LossModule):
         if alpha_init <= 0:
             raise ValueError(f"alpha_init={alpha_init}: must be > 0")
         self.fixed_alpha = bool(fixed_alpha)
-        log_alpha = torch.tensor(math.log(alpha_init), device=device)
+        self.alpha_per_component = bool(alpha_per_component)
+        n_alpha = self.action_dim if self.alpha_per_component else None
+        log_alpha = torch.full(() if n_alpha is None else (n_alpha,), math.log(alpha_init),
+                               device=device)
         if self.fixed_alpha:
             self.register_buffer("log_alpha", log_alpha)
         else:
@@ -362,7 +375,11 @@ class RCMACLoss(LossModule):
         self.max_log_alpha = None if max_alpha is None else math.log(max_alpha)
         if target_entropy == "auto":
             target_entropy = -float(self.action_dim)
-        self.register_buffer("target_entropy", torch.tensor(float(target_entropy), device=device))
+        target = float(target_entropy)
+        # one component's share of the target when each component has its own alpha
+        target_entropy = (torch.tensor(target, device=device) if n_alpha is None
+                          else torch.full((n_alpha,), target / n_alpha, device=device))
+        self.register_buffer("target_entropy", target_entropy)
 
         mask = self._make_opponent_mask(opponent_mask)
         if competitor_mode == "adversarial" and (mask is None or not bool(mask.any())):
@@ -444,8 +461,11 @@ class RCMACLoss(LossModule):
             keys.append("loss_prior")
         if not self.fixed_alpha:
             keys.append("loss_alpha")
-        return keys + ["alpha", "entropy", "entropy_competitor", "kl_competitor_prior",
-                       "qvalue", "td_error", "competitor_error", "competitor_mse", "prior_mse"]
+        keys += ["alpha", "entropy", "entropy_competitor", "kl_competitor_prior",
+                 "qvalue", "td_error", "competitor_error", "competitor_mse", "prior_mse"]
+        if self.alpha_per_component:
+            keys += [f"{name}_{k}" for k in range(self.action_dim) for name in ("alpha", "entropy")]
+        return keys
 
     # ----------------------------------------------------------------- alpha
     @property
@@ -457,8 +477,18 @@ class RCMACLoss(LossModule):
 
     @property
     def alpha(self) -> Tensor:
-        """The current entropy weight (detached)."""
+        """The current entropy weight (detached; one per action component with
+        ``alpha_per_component``)."""
         return self._alpha
+
+    def _alpha_log_prob(self, alpha: Tensor, pi: TanhNormalSample) -> Tensor:
+        """``alpha log pi(a_i|.)`` of eqs. 12, 15 and 16, shape ``[..., 1]``: with one alpha
+        per action component, ``sum_k alpha_k log pi_k(a_ik|.)`` over the diagonal
+        tanh-Gaussian's factors."""
+        if not self.alpha_per_component:
+            return alpha * pi.log_prob
+        parts = tanh_normal_log_prob_components(pi.pre_tanh, pi.loc, pi.log_std)
+        return (alpha * parts).sum(-1, keepdim=True)
 
     def set_alpha(self, value: float) -> None:
         """Set alpha in place (e.g. an annealing schedule for a fixed alpha)."""
@@ -567,7 +597,8 @@ class RCMACLoss(LossModule):
             pi = self._pi(next_obs, other, noise["next_actor"], detach=True)
             q_next = self._min_q(next_state, pi.action, other, detach=True,
                                  target=self.delay_qvalue)
-            v_next = q_next - alpha * pi.log_prob  # nothing drawn from rho: no log rho - log P
+            # nothing drawn from rho: no log rho - log P
+            v_next = q_next - self._alpha_log_prob(alpha, pi)
             bootstrap = torch.where(terminated, torch.zeros_like(v_next), v_next)
             return data["reward"] + self.gamma * bootstrap
         rho = self._rho(next_obs, noise["next_competitor"], detach=True)  # â'_-i ~ rho(.|o')
@@ -575,7 +606,7 @@ class RCMACLoss(LossModule):
         pi = self._pi(next_obs, rho.action, noise["next_actor"], detach=True)  # a'_i ~ pi
         q_next = self._min_q(next_state, pi.action, rho.action, detach=True,
                              target=self.delay_qvalue)  # min_k Q_target_k, eq. 12
-        v_next = q_next - alpha * pi.log_prob - self.beta * log_ratio  # eq. 12
+        v_next = q_next - self._alpha_log_prob(alpha, pi) - self.beta * log_ratio  # eq. 12
         bootstrap = torch.where(terminated, torch.zeros_like(v_next), v_next)
         return data["reward"] + self.gamma * bootstrap  # y, eq. 11 / Algorithm 1
 
@@ -610,8 +641,8 @@ class RCMACLoss(LossModule):
         # Q at â_-i (eq. 15), or at the others' actual a_-i (actor_other_action="buffer")
         scored = a_hat if self.actor_other_action == "rho" else data["other_action"]
         q = self._min_q(data["state"], pi.action, scored, detach=True)
-        loss = self._reduce(self._alpha * pi.log_prob - q)  # eq. 15
-        return loss, {"log_prob": pi.log_prob.detach()}
+        loss = self._reduce(self._alpha_log_prob(self._alpha, pi) - q)  # eq. 15
+        return loss, self._actor_meta(pi)
 
     def _competitor_loss(self, data, noise, rho: TanhNormalSample | None = None
                          ) -> tuple[Tensor, dict[str, Tensor]]:
@@ -626,13 +657,13 @@ class RCMACLoss(LossModule):
             a_hat = _flip_grad(a_hat, self.opponent_mask)
         if self.rho_action == "fresh":
             pi = self._pi(obs, a_hat, noise["actor"], detach=True)  # a_i = f_theta(eps'; o, â)
-            a_i, log_pi = pi.action, pi.log_prob
         else:
             a_i = data["action"]  # a_i from D (eq. 16 as printed)
             loc_a, log_std_a = self._run("actor_network", obs, a_hat, detach=True)
-            log_pi = tanh_normal_log_prob(a_i, loc_a, log_std_a)
-        q = self._min_q(data["state"], a_i, a_hat, detach=True)
-        loss = self._reduce(self.beta * log_ratio - q + alpha * log_pi)  # eq. 16
+            pi = TanhNormalSample(a_i, safe_atanh(a_i), tanh_normal_log_prob(a_i, loc_a, log_std_a),
+                                  loc_a, log_std_a)
+        q = self._min_q(data["state"], pi.action, a_hat, detach=True)
+        loss = self._reduce(self.beta * log_ratio - q + self._alpha_log_prob(alpha, pi))  # eq. 16
         return loss, self._competitor_meta(rho, log_ratio, loc_p, data)
 
     def _prior_loss(self, data) -> Tensor:
@@ -640,8 +671,18 @@ class RCMACLoss(LossModule):
         log_p = tanh_normal_log_prob(data["other_action"], loc, log_std)  # clamped atanh of a_-i
         return self._reduce(-log_p)  # J_P: maximum likelihood of the actual a_-i (Alg. 1)
 
-    def _alpha_loss(self, log_prob: Tensor) -> Tensor:
-        return self._reduce(-self.log_alpha * (log_prob + self.target_entropy))  # as SAC
+    def _actor_meta(self, pi: TanhNormalSample) -> dict[str, Tensor]:
+        meta = {"log_prob": pi.log_prob.detach()}
+        if self.alpha_per_component:
+            meta["log_prob_components"] = tanh_normal_log_prob_components(
+                pi.pre_tanh, pi.loc, pi.log_std).detach()
+        return meta
+
+    def _alpha_loss(self, meta: Mapping[str, Tensor]) -> Tensor:
+        if self.alpha_per_component:  # each component's alpha towards its share, as SAC
+            parts = meta["log_prob_components"]
+            return self._reduce((-self.log_alpha * (parts + self.target_entropy)).sum(-1))
+        return self._reduce(-self.log_alpha * (meta["log_prob"] + self.target_entropy))  # as SAC
 
     # -------------------------------------------------- public, one at a time
     def qvalue_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
@@ -684,11 +725,11 @@ class RCMACLoss(LossModule):
             a_hat = _flip_grad(a_hat, self.opponent_mask)  # only rho's gradient is flipped
         pi = self._pi(obs, a_hat, noise["actor"], detach=False)  # a_i = f_theta(eps'; o, â)
         q = self._min_q(data["state"], pi.action, a_hat, detach=True)
-        soft = self._alpha * pi.log_prob - q
+        soft = self._alpha_log_prob(self._alpha, pi) - q
         loss_actor = self._reduce(soft)  # eq. 15; its graph also carries eq. 16's rho path
         loss_comp = self._reduce(self.beta * log_ratio) + loss_actor.detach()  # eq. 16
         meta = self._competitor_meta(rho, log_ratio, loc_p, data)
-        return loss_actor, loss_comp, {"log_prob": pi.log_prob.detach()}, meta
+        return loss_actor, loss_comp, self._actor_meta(pi), meta
 
     @torch.no_grad()
     def _competitor_meta(self, rho: TanhNormalSample, log_ratio: Tensor, loc_p: Tensor,
@@ -732,9 +773,15 @@ class RCMACLoss(LossModule):
         if self.prior_in_forward:
             out["loss_prior"] = self._prior_loss(data)
         if not self.fixed_alpha:
-            out["loss_alpha"] = self._alpha_loss(meta_actor["log_prob"])
-        out["alpha"] = self._alpha
+            out["loss_alpha"] = self._alpha_loss(meta_actor)
+        alpha = self._alpha
+        out["alpha"] = alpha.mean()  # with one per component: their mean, and each below
         out["entropy"] = -meta_actor["log_prob"].mean()
+        if self.alpha_per_component:
+            parts = meta_actor["log_prob_components"].flatten(0, -2).mean(0)
+            for k in range(self.action_dim):
+                out[f"alpha_{k}"] = alpha[k]
+                out[f"entropy_{k}"] = -parts[k]
         out.update(meta_q)
         out.update(meta_comp)
         return TensorDict(out, batch_size=[])
