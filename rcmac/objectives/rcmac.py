@@ -23,6 +23,7 @@ from rcmac.modules.distributions import (
     safe_atanh,
     tanh_normal_log_prob,
     tanh_normal_log_prob_components,
+    tanh_normal_log_prob_pre_tanh,
     tanh_normal_sample,
 )
 from rcmac.modules.networks import (
@@ -660,7 +661,8 @@ class RCMACLoss(LossModule):
         else:
             a_i = data["action"]  # a_i from D (eq. 16 as printed)
             loc_a, log_std_a = self._run("actor_network", obs, a_hat, detach=True)
-            pi = TanhNormalSample(a_i, safe_atanh(a_i), tanh_normal_log_prob(a_i, loc_a, log_std_a),
+            u = safe_atanh(a_i)  # (clamped, see rcmac.modules.distributions)
+            pi = TanhNormalSample(a_i, u, tanh_normal_log_prob_pre_tanh(u, loc_a, log_std_a),
                                   loc_a, log_std_a)
         q = self._min_q(data["state"], pi.action, a_hat, detach=True)
         loss = self._reduce(self.beta * log_ratio - q + self._alpha_log_prob(alpha, pi))  # eq. 16
