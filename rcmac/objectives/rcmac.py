@@ -482,13 +482,20 @@ class RCMACLoss(LossModule):
         ``alpha_per_component``)."""
         return self._alpha
 
-    def _alpha_log_prob(self, alpha: Tensor, pi: TanhNormalSample) -> Tensor:
+    def _log_prob_parts(self, pi: TanhNormalSample) -> Tensor | None:
+        """Each action component's ``log pi_k(a_ik|.)`` with ``alpha_per_component``, else None."""
+        if not self.alpha_per_component:
+            return None
+        return tanh_normal_log_prob_components(pi.pre_tanh, pi.loc, pi.log_std)
+
+    def _alpha_log_prob(self, alpha: Tensor, pi: TanhNormalSample,
+                        parts: Tensor | None = None) -> Tensor:
         """``alpha log pi(a_i|.)`` of eqs. 12, 15 and 16, shape ``[..., 1]``: with one alpha
         per action component, ``sum_k alpha_k log pi_k(a_ik|.)`` over the diagonal
-        tanh-Gaussian's factors."""
+        tanh-Gaussian's factors (``parts``: :meth:`_log_prob_parts`, if already at hand)."""
         if not self.alpha_per_component:
             return alpha * pi.log_prob
-        parts = tanh_normal_log_prob_components(pi.pre_tanh, pi.loc, pi.log_std)
+        parts = self._log_prob_parts(pi) if parts is None else parts
         return (alpha * parts).sum(-1, keepdim=True)
 
     def set_alpha(self, value: float) -> None:
@@ -642,8 +649,9 @@ class RCMACLoss(LossModule):
         # Q at â_-i (eq. 15), or at the others' actual a_-i (actor_other_action="buffer")
         scored = a_hat if self.actor_other_action == "rho" else data["other_action"]
         q = self._min_q(data["state"], pi.action, scored, detach=True)
-        loss = self._reduce(self._alpha_log_prob(self._alpha, pi) - q)  # eq. 15
-        return loss, self._actor_meta(pi)
+        parts = self._log_prob_parts(pi)
+        loss = self._reduce(self._alpha_log_prob(self._alpha, pi, parts) - q)  # eq. 15
+        return loss, self._actor_meta(pi, parts)
 
     def _competitor_loss(self, data, noise, rho: TanhNormalSample | None = None
                          ) -> tuple[Tensor, dict[str, Tensor]]:
@@ -673,11 +681,11 @@ class RCMACLoss(LossModule):
         log_p = tanh_normal_log_prob(data["other_action"], loc, log_std)  # clamped atanh of a_-i
         return self._reduce(-log_p)  # J_P: maximum likelihood of the actual a_-i (Alg. 1)
 
-    def _actor_meta(self, pi: TanhNormalSample) -> dict[str, Tensor]:
+    @staticmethod
+    def _actor_meta(pi: TanhNormalSample, parts: Tensor | None) -> dict[str, Tensor]:
         meta = {"log_prob": pi.log_prob.detach()}
-        if self.alpha_per_component:
-            meta["log_prob_components"] = tanh_normal_log_prob_components(
-                pi.pre_tanh, pi.loc, pi.log_std).detach()
+        if parts is not None:
+            meta["log_prob_components"] = parts.detach()
         return meta
 
     def _alpha_loss(self, meta: Mapping[str, Tensor]) -> Tensor:
@@ -727,11 +735,12 @@ class RCMACLoss(LossModule):
             a_hat = _flip_grad(a_hat, self.opponent_mask)  # only rho's gradient is flipped
         pi = self._pi(obs, a_hat, noise["actor"], detach=False)  # a_i = f_theta(eps'; o, â)
         q = self._min_q(data["state"], pi.action, a_hat, detach=True)
-        soft = self._alpha_log_prob(self._alpha, pi) - q
+        parts = self._log_prob_parts(pi)
+        soft = self._alpha_log_prob(self._alpha, pi, parts) - q
         loss_actor = self._reduce(soft)  # eq. 15; its graph also carries eq. 16's rho path
         loss_comp = self._reduce(self.beta * log_ratio) + loss_actor.detach()  # eq. 16
         meta = self._competitor_meta(rho, log_ratio, loc_p, data)
-        return loss_actor, loss_comp, self._actor_meta(pi), meta
+        return loss_actor, loss_comp, self._actor_meta(pi, parts), meta
 
     @torch.no_grad()
     def _competitor_meta(self, rho: TanhNormalSample, log_ratio: Tensor, loc_p: Tensor,
