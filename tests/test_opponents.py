@@ -539,15 +539,17 @@ def test_alternate_is_checked():
 def test_the_panel_plays_once_more_at_the_end_so_best_pt_may_be_the_final_policy(tmp_path):
     # train.panel_at_end: the last panel row is at the final frame count, best.pt is chosen
     # among every policy up to final.pt's, and a finished run resumed plays no panel again
+    from rcmac.checkpoint import load_resumable
     from rcmac.training.trainer import Trainer
 
     common = ("train.episodes=100000", "train.max_frames=1280", "train.panel_every_min=null",
               "train.panel_every_batches=3", "train.panel_episodes=2", "train.panel_jitters=[0.0]")
-    rows = {}
+    rows, cfgs = {}, {}
     for at_end in (True, False):
         run = tmp_path / str(at_end)
-        trainer = Trainer(compose_cfg(run, *common, f"train.panel_at_end={at_end}",
-                                      drop=("train.episodes",)))
+        cfgs[at_end] = compose_cfg(run, *common, f"train.panel_at_end={at_end}",
+                                   drop=("train.episodes",))
+        trainer = Trainer(cfgs[at_end])
         trainer.train()
         frames, batches = trainer.counters["frames"], trainer.counters["batches"]
         assert batches % 3 != 0  # the timed panels do not fall on the last batch
@@ -555,19 +557,11 @@ def test_the_panel_plays_once_more_at_the_end_so_best_pt_may_be_the_final_policy
                         (run / "metrics" / "panel.jsonl").read_text().splitlines()]
         assert len(rows[at_end]) == batches // 3 + at_end
         assert (rows[at_end][-1]["frames"] == frames) is at_end
+
     def played(rs):  # (the wall time aside)
         return [{k: v for k, v in r.items() if k != "elapsed_s"} for r in rs]
 
     assert played(rows[True][:-1]) == played(rows[False])  # the extra panel changes nothing before it
-    from rcmac.checkpoint import load_resumable
-
     run = tmp_path / "True"
-    state = load_resumable(run / "checkpoints" / "final.pt", map_location="cpu")
-    Trainer(state_cfg(state), resume=state).train()
+    Trainer(cfgs[True], resume=load_resumable(run / "checkpoints" / "final.pt")).train()
     assert len((run / "metrics" / "panel.jsonl").read_text().splitlines()) == len(rows[True])
-
-
-def state_cfg(state):
-    from omegaconf import OmegaConf
-
-    return OmegaConf.create(state["config"])
