@@ -10,11 +10,11 @@ it goes:
   will be if it breaks: ``p_e + lead * v_e_max * t_go * (side + vert * sign(dz) z)``, with
   ``side`` the unit component of ``p_e - p_h`` across the hunter's velocity (the evader's
   break direction) and ``t_go = |p_e - p_h| / v_max``.
-- ``lookahead``: within ``radius`` of the evader, every one of the 27 corner-and-centre
-  actions (each component -1, 0 or 1) held for ``horizon`` steps, the evader's rule played
-  against it through the game's own kinematics (rcmac.envs.steering.step_vehicles); the
-  hunter takes the first action of the one that comes closest (the nearest point of each
-  step's path, as contact is decided); farther away, the intercept hunter.
+- ``lookahead``: the scripted lookahead hunter (rcmac.policies.LookaheadHunters,
+  docs/baselines.md#lookahead): within 15 m of the evader, every one of the 27
+  corner-and-centre actions (each component -1, 0 or 1) held for 3 steps, the evader's rule
+  played against it through the game's own kinematics; the hunter takes the one whose path
+  comes closest; farther away, the intercept hunter.
 
 Writes ``bench/results/evasive_counter.json``: capture rate with its 95% Wilson interval,
 timeouts and mean steps to capture per hunter, ``--games`` games (500) at ``--jitter`` m (10;
@@ -28,7 +28,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import time
 from pathlib import Path
@@ -36,11 +35,10 @@ from pathlib import Path
 import torch
 
 from rcmac.envs.auv_hunt import AUVHuntEnv
-from rcmac.envs.physics import closest_approach
-from rcmac.envs.steering import step_vehicles
 from rcmac.evaluation.evaluate import play_test_episodes
 from rcmac.evaluation.metrics import summarize, wilson_interval
-from rcmac.policies.scripted import EVADER_POLICIES, InterceptHunters, JointPolicy, velocity_of
+from rcmac.policies import EVADER_POLICIES, InterceptHunters, JointPolicy, LookaheadHunters
+from rcmac.policies.scripted import velocity_of
 
 
 class BreakLeadHunter(InterceptHunters):
@@ -66,42 +64,12 @@ class BreakLeadHunter(InterceptHunters):
         return torch.where(d < self.break_radius, pred, aim)
 
 
-class LookaheadHunter(InterceptHunters):
-    """Near the evader, the constant action whose ``horizon`` steps against the evader's
-    rule come closest to it; farther away, the intercept hunter."""
-
-    def __init__(self, *args, model=None, horizon: int = 3, radius: float = 15.0, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.model, self.horizon, self.radius = model, horizon, radius
-        self.candidates = torch.tensor(list(itertools.product((-1.0, 0.0, 1.0), repeat=3)))
-
-    def _step(self, eta, action, limits):
-        return step_vehicles(eta, action, limits, box=self.box.tolist())
-
-    def act(self, hunters, evader):
-        base = super().act(hunters, evader)  # [..., 1, 3]
-        c = self.candidates.shape[0]
-        h = hunters.unsqueeze(-3).expand(*hunters.shape[:-2], c, *hunters.shape[-2:])
-        e = evader.unsqueeze(-3).expand(*evader.shape[:-2], c, *evader.shape[-2:])
-        a_h = self.candidates.view(c, 1, 3).expand_as(h[..., :3]).to(h)
-        nearest = torch.full(h.shape[:-2], float("inf"))
-        for t in range(self.horizon):
-            a_e = self.model.act(h, e)
-            h2, e2 = self._step(h, a_h, self.limits), self._step(e, a_e, self.model.limits)
-            d = closest_approach(*(x[..., 0, :3].movedim(-1, 0) for x in (h, h2, e, e2)))
-            nearest = torch.minimum(nearest, d + 0.01 * t)  # sooner breaks a tie
-            h, e = h2, e2
-        pick = self.candidates[nearest.argmin(-1)].unsqueeze(-2).to(base)
-        dist = torch.linalg.vector_norm(evader[..., :3] - hunters[..., :3], dim=-1, keepdim=True)
-        return torch.where(dist < self.radius, pick, base)
-
-
 def play(name: str, games: int, jitter: float) -> dict:
     env = AUVHuntEnv("A", num_envs=games, seed=0, start_jitter=jitter)
     evader = EVADER_POLICIES["evasive"].from_env(env)
     hunters = {"intercept": lambda: InterceptHunters.from_env(env),
                "break_lead": lambda: BreakLeadHunter.from_env(env),
-               "lookahead": lambda: LookaheadHunter.from_env(env, model=evader)}[name]()
+               "lookahead": lambda: LookaheadHunters.from_env(env)}[name]()
     t0 = time.time()
     eps, _ = play_test_episodes(env, JointPolicy({"hunters": hunters, "evader": evader}),
                                 record=0)

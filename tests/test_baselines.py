@@ -55,7 +55,7 @@ def test_baseline_trains_evaluates_and_checkpoints(name, tmp_path):
     # each learned team against every scripted opponent
     assert set(s["vs_scripted"]) == {"hunters_vs_straight", "hunters_vs_potential",
                                      "hunters_vs_evasive", "evader_vs_intercept",
-                                     "evader_vs_pursuit"}
+                                     "evader_vs_pursuit", "evader_vs_lookahead"}
     vs = json.loads((tmp_path / "eval_vs_scripted" / "evader_vs_pursuit" / "summary.json")
                     .read_text())
     assert vs["episodes"] == 3 and vs["players"] == {"hunters": "pursuit", "evader": name}

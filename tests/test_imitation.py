@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from rcmac.envs import AUVHuntEnv
-from rcmac.policies import GuideLabel, make_scripted_policy
+from rcmac.policies import SCRIPTED_POLICIES, GuideLabel, make_scripted_policy
 from rcmac.training.config import TrainConfig
 from tests.test_training import compose_cfg
 
@@ -167,3 +167,61 @@ def test_masac_imitation_of_its_samples_also_narrows_the_actor(tmp_path):
     hunters.cfg.imitate_at = "mean"
     torch.testing.assert_close(hunters.imitation_action(batch),
                                hunters.deterministic_action(batch))
+
+
+def test_imitation_against_named_opponents_labels_and_pulls_at_their_games_alone(tmp_path):
+    # train.imitate.<group>.against: the guide is asked, and the actor pulled, only at the
+    # states of the games against the named members of the other group's mixture
+    from rcmac.training.trainer import Trainer
+
+    cfg = compose_cfg(tmp_path, "train.episodes=100000", "train.max_frames=256",
+                      "env.num_envs=8", "+train.play.evader={current:0.5,scripted:{evasive:0.5}}",
+                      "+train.imitate.hunters={policy:lookahead,weight:10,until:1.0,"
+                      "against:[evasive]}",
+                      drop=("train.episodes",))
+    trainer = Trainer(cfg)
+    seen = []
+    step = trainer._step
+    trainer._step = lambda batch, step=step: (seen.append(batch.clone()), step(batch))[1]
+    trainer.train()
+    batch = seen[-1]
+    td = trainer._transitions(batch, "hunters")
+    evasive = trainer.opponents.groups["evader"].names.index("evasive")
+    mine = (batch["evader_member"] == evasive).reshape(-1)
+    assert 0 < int(mine.sum()) < mine.numel()  # both kinds of game in the batch
+    mask = td["hunters", "guide_mask"][:, 0]
+    torch.testing.assert_close(mask, mine.float())
+    flat = batch.reshape(-1)
+    guide = SCRIPTED_POLICIES["hunters"]["lookahead"].from_env(trainer.env)
+    want = guide(flat[mine].select(*guide.in_keys))["hunters", "action"]
+    torch.testing.assert_close(td["hunters", "guide_action"][mine], want)
+    # the term is the mean over the labelled states: the others' labels do not count
+    hunters = trainer.algos["hunters"]
+    hunters.imitation_weight = 1.0
+    sample = trainer.buffers["hunters"].sample()
+    assert sample["hunters", "guide_mask"].sum() > 0
+    before = hunters.imitation_terms(sample)["imitation_mse"]
+    moved = sample.clone()
+    off = moved["hunters", "guide_mask"] == 0
+    moved["hunters", "guide_action"][off] = 1.0 - moved["hunters", "guide_action"][off]
+    torch.testing.assert_close(hunters.imitation_terms(moved)["imitation_mse"], before)
+    on = sample.clone()
+    on["hunters", "guide_mask"] = torch.ones_like(on["hunters", "guide_mask"])
+    a = hunters.imitation_action(sample).detach()
+    sq = (a - sample["hunters", "guide_action"]).pow(2).sum(-1)
+    m = sample["hunters", "guide_mask"]
+    torch.testing.assert_close(before, (sq * m).sum() / m.sum())
+
+
+def test_imitation_against_is_checked(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    with pytest.raises(ValueError, match="a list of opponent names"):
+        TrainConfig(imitate={"hunters": {"against": "evasive"}})
+    with pytest.raises(ValueError, match=r"unknown \['evasiv'\].*current, evasive"):
+        Trainer(compose_cfg(tmp_path / "a", "+train.play.evader={current:0.5,"
+                            "scripted:{evasive:0.5}}",
+                            "+train.imitate.hunters={policy:lookahead,against:[evasiv]}"))
+    with pytest.raises(ValueError, match="give train.play.evader"):
+        Trainer(compose_cfg(tmp_path / "b", "+train.imitate.hunters={policy:lookahead,"
+                            "against:[evasive]}"))

@@ -220,7 +220,7 @@ def test_default_run_folders_differ_for_jobs_started_in_the_same_second(tmp_path
     ("train.checkpoint_every_min=nan", "train.checkpoint_every_min=nan"),
     ("train.stop_capture_rate=nan", "train.stop_capture_rate=nan"),
     ("logger.init_timeout_s=nan", "logger.init_timeout_s=nan"),
-    ("eval.hunters=foo", "eval.hunters='foo': the scripted hunters are intercept, pursuit"),
+    ("eval.hunters=foo", "eval.hunters='foo': the scripted hunters are intercept, lookahead, pursuit"),
     ("eval.evader=foo", "eval.evader='foo': the scripted evader are evasive, potential, straight"),
     ("eval.seed=-1", "eval.seed=-1: must be >= 0"),
     ("seed=99999999999999999999", "seed=99999999999999999999: must be < 2**63"),

@@ -7,7 +7,7 @@ import torch
 from tensordict.nn import TensorDictModuleBase
 
 from rcmac.envs import AUVHuntEnv
-from rcmac.policies import ResidualPolicy, make_scripted_policy, residual_of
+from rcmac.policies import SCRIPTED_POLICIES, ResidualPolicy, make_scripted_policy, residual_of
 from tests.test_training import compose_cfg
 
 
@@ -99,7 +99,9 @@ def test_an_imitating_residual_learner_is_pulled_towards_the_correction_that_pla
         trainer.train()
         batch = seen[-1]
         stored = trainer._transitions(batch, "hunters")["hunters", "guide_action"]
-        want = residual_of(batch["hunters", "guide_action"], batch["hunters", "base_action"], 0.5)
+        guide_action = SCRIPTED_POLICIES["hunters"][guide].from_env(trainer.env)(
+            batch.clone())["hunters", "action"]
+        want = residual_of(guide_action, batch["hunters", "base_action"], 0.5)
         torch.testing.assert_close(stored, want.reshape(stored.shape))
         if guide == "intercept":
             assert stored.abs().max() == 0

@@ -378,3 +378,29 @@ def test_claims_hold_across_start_jitter():
             rates[scen, hunters] = float((first == int(Outcome.CAPTURED)).float().mean())
     assert rates["B", "pursuit"] == 0 and rates["C", "pursuit"] == 0, rates
     assert rates["B", "intercept"] >= 0.7 and rates["C", "intercept"] >= 0.6, rates
+
+
+def test_the_lookahead_hunter_intercepts_far_off_and_catches_the_evasive_evader_in_a():
+    # docs/baselines.md#lookahead: farther than its radius it is the intercept hunter; near
+    # the evader it plans against the evasive rule, which the intercept cannot catch in A
+    from rcmac.evaluation.evaluate import play_test_episodes
+    from rcmac.policies import SCRIPTED_POLICIES, EvasiveEvader, LookaheadHunters
+
+    env = AUVHuntEnv("B", num_envs=4, seed=0, start_jitter=10.0)
+    td = env.reset()
+    far = LookaheadHunters.from_env(env)(td.clone())["hunters", "action"]
+    torch.testing.assert_close(far, InterceptHunters.from_env(env)(td.clone())["hunters", "action"])
+    near = td.clone()
+    near["evader", "eta"][..., :3] = near["hunters", "eta"][..., 1:2, :3] + 4.0  # by hunter 1
+    plan = LookaheadHunters.from_env(env)(near.clone())["hunters", "action"]
+    base = InterceptHunters.from_env(env)(near.clone())["hunters", "action"]
+    assert set(plan[:, 1].flatten().tolist()) <= {-1.0, 0.0, 1.0}  # one of the 27 candidates
+    torch.testing.assert_close(plan[:, [0, 2, 3]], base[:, [0, 2, 3]])  # the others: too far
+    with pytest.raises(ValueError, match="steps"):
+        LookaheadHunters(steps=0)
+    a = AUVHuntEnv("A", num_envs=1, seed=0)
+    for name, caught in (("lookahead", True), ("intercept", False)):
+        joint = JointPolicy({"hunters": SCRIPTED_POLICIES["hunters"][name].from_env(a),
+                             "evader": EvasiveEvader.from_env(a)})
+        (episode,), _ = play_test_episodes(a, joint, record=0)
+        assert episode.captured == caught, name

@@ -121,14 +121,18 @@ class Algorithm(nn.Module):
         """``loss_imitation = w * mean sum_d (a_d - a_guide_d)^2`` (``a`` the
         :meth:`imitation_action`) and the unweighted
         ``imitation_mse``, where the batch holds the guide's labels ``(group, "guide_action")``
-        (``train.imitate``); and ``loss_anchor = anchor_weight * mean sum_d (a_d - a_best_d)^2``
+        (``train.imitate``; the mean over the states where ``(group, "guide_mask")`` is 1
+        when the batch holds one); and ``loss_anchor = anchor_weight * mean sum_d (a_d - a_best_d)^2``
         (``a`` the :meth:`deterministic_action`) with ``anchor_mse``, where it holds the
         best policy's actions ``(group, "anchor_action")`` (``train.anchor``); nothing where
         it holds neither."""
         out = {}
         label = batch.get((self.spec.group, "guide_action"), None)
         if label is not None:
-            mse = (self.imitation_action(batch) - label).pow(2).sum(-1).mean()
+            sq = (self.imitation_action(batch) - label).pow(2).sum(-1)
+            mask = batch.get((self.spec.group, "guide_mask"), None)
+            # (train.imitate's `against`: the mean over the labelled games' states alone)
+            mse = sq.mean() if mask is None else (sq * mask).sum() / mask.sum().clamp_min(1.0)
             out.update(loss_imitation=self.imitation_weight * mse, imitation_mse=mse.detach())
         best = batch.get((self.spec.group, "anchor_action"), None)
         if best is not None:

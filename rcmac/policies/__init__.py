@@ -2,12 +2,17 @@
 
 from rcmac.policies.guide import GuideLabel
 from rcmac.policies.jump_start import JumpStart
+from rcmac.policies.lookahead import LookaheadHunters
 from rcmac.policies.mixture import MixturePolicy
-from rcmac.policies.residual import ResidualPolicy, residual_of
-from rcmac.policies.scripted import (
+from rcmac.policies.registry import (
     EVADER_POLICIES,
     HUNTER_POLICIES,
     SCRIPTED_POLICIES,
+    make_scripted_policy,
+    scripted_player,
+)
+from rcmac.policies.residual import ResidualPolicy, residual_of
+from rcmac.policies.scripted import (
     EvaderPolicy,
     EvasiveEvader,
     HunterPolicy,
@@ -18,8 +23,6 @@ from rcmac.policies.scripted import (
     ScriptedPolicy,
     StraightToTargetEvader,
     VehicleLimits,
-    make_scripted_policy,
-    scripted_player,
     steer,
     steer_towards,
 )
@@ -34,6 +37,7 @@ __all__ = [
     "InterceptHunters",
     "JointPolicy",
     "JumpStart",
+    "LookaheadHunters",
     "MixturePolicy",
     "PotentialFieldEvader",
     "PurePursuitHunters",

@@ -32,6 +32,9 @@ Policies:
 * :class:`InterceptHunters` -- every hunter heads at the point where it can meet
   the evader if the evader keeps its current velocity (pure pursuit when no
   such point exists).
+* :class:`~rcmac.policies.lookahead.LookaheadHunters` -- near the evader, the action whose
+  next few steps against the evasive evader's rule come closest to it; the intercept
+  farther away.
 * :class:`JointPolicy` -- one policy per group combined into one env policy;
   :func:`make_scripted_policy` builds one by name.
 """
@@ -431,40 +434,3 @@ class JointPolicy(TensorDictModuleBase):
             tensordict = policy(tensordict)
         return tensordict
 
-
-HUNTER_POLICIES = {"pursuit": PurePursuitHunters, "intercept": InterceptHunters}
-EVADER_POLICIES = {"straight": StraightToTargetEvader, "potential": PotentialFieldEvader,
-                   "evasive": EvasiveEvader}
-#: each group's scripted players by name
-SCRIPTED_POLICIES = {"hunters": HUNTER_POLICIES, "evader": EVADER_POLICIES}
-
-
-def scripted_player(group: str, name: str, where: str, env) -> ScriptedPolicy:
-    """The scripted ``group`` player ``name`` for ``env``; an unknown name fails naming the
-    config key ``where`` and the choices."""
-    table = SCRIPTED_POLICIES[group]
-    if name not in table:
-        raise ValueError(f"{where}={name!r}: scripted {group} are {', '.join(sorted(table))}")
-    return table[name].from_env(env)
-
-
-def make_scripted_policy(
-    env,
-    hunters: str = "intercept",
-    evader: str = "straight",
-    *,
-    hunter_kwargs: Mapping | None = None,
-    evader_kwargs: Mapping | None = None,
-) -> JointPolicy:
-    """Both groups scripted, by name, with the env's limits, box and target.
-
-    ``hunters`` in ``"pursuit"``, ``"intercept"``; ``evader`` in ``"straight"``,
-    ``"potential"``; extra constructor arguments go in ``*_kwargs``.
-    """
-    for name, table in ((hunters, HUNTER_POLICIES), (evader, EVADER_POLICIES)):
-        if name not in table:
-            raise ValueError(f"unknown scripted policy {name!r}; choose one of {sorted(table)}")
-    return JointPolicy({
-        "hunters": HUNTER_POLICIES[hunters].from_env(env, **dict(hunter_kwargs or {})),
-        "evader": EVADER_POLICIES[evader].from_env(env, **dict(evader_kwargs or {})),
-    })

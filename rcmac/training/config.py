@@ -74,14 +74,24 @@ class ImitateConfig:
     label, and the actor's loss gets ``w * sum_d (a_d - a_guide_d)^2`` on its deterministic
     action, with ``w`` falling linearly from ``weight`` to ``floor`` at ``until`` (a share of
     the budget) and staying there: with ``floor`` 0 (the default) the group then learns from
-    its reward alone, with ``floor > 0`` the guide keeps pulling at the actor to the end."""
+    its reward alone, with ``floor > 0`` the guide keeps pulling at the actor to the end.
+    ``against``: the other group's members in its ``train.play`` mixture (``current``,
+    ``pool`` or a scripted player's name) whose games alone are labelled and pulled at; the
+    term is then the mean over those states. None (the default): every game."""
 
     policy: str = "intercept"
     weight: float = 1.0
     until: float = 0.5
     floor: float = 0.0
+    against: list[str] | None = None
 
     def __post_init__(self):
+        if self.against is not None:
+            if isinstance(self.against, str) or not all(isinstance(n, str)
+                                                        for n in self.against):
+                raise ValueError(f"against={self.against!r}: a list of opponent names, e.g. "
+                                 "[evasive]")
+            self.against = list(self.against)
         if not (math.isfinite(self.weight) and self.weight >= 0):
             raise ValueError(f"weight={self.weight}: must be a finite number >= 0")
         if not (math.isfinite(self.floor) and 0 <= self.floor <= self.weight):

@@ -26,7 +26,6 @@ from tensordict.nn import TensorDictModuleBase
 from rcmac.evaluation.metrics import Episode
 from rcmac.policies import (
     SCRIPTED_POLICIES,
-    GuideLabel,
     JumpStart,
     MixturePolicy,
     scripted_player,
@@ -169,9 +168,3 @@ class OpponentPool:
         for g, p in self.groups.items():
             p.load_state_dict(state["groups"][g])
 
-
-def guide_label(group: str, policy: TensorDictModuleBase, cfg, env) -> GuideLabel:
-    """``policy`` with a scripted guide labelling its states (``cfg``: an
-    :class:`~rcmac.training.config.ImitateConfig`)."""
-    return GuideLabel(group, policy,
-                      scripted_player(group, cfg.policy, f"train.imitate.{group}.policy", env))

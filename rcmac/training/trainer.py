@@ -42,7 +42,8 @@ from rcmac.checkpoint import (
 from rcmac.envs.config import make_env, to_plain
 from rcmac.envs.groups import GROUPS
 from rcmac.evaluation.metrics import EpisodeTracker, summarize
-from rcmac.policies import GuideLabel, JointPolicy, residual_of
+from rcmac.policies import GuideLabel, JointPolicy, residual_of, scripted_player
+from rcmac.policies.mixture import member_key
 from rcmac.training.config import (
     alternate_config,
     anchor_config,
@@ -54,7 +55,7 @@ from rcmac.training.config import (
 )
 from rcmac.training.curriculum import curriculum_stage
 from rcmac.training.logging import MetricsLogger
-from rcmac.training.opponents import OpponentPool, guide_label, jump_start
+from rcmac.training.opponents import OpponentPool, jump_start
 from rcmac.training.replay import (
     NextOtherAction,
     NStepReturn,
@@ -168,12 +169,19 @@ class Trainer:
                 if g not in members:
                     raise ValueError(f"train.jump_start.{g}: no such group")
                 members[g] = self.jump_starts[g] = jump_start(g, members[g], j, self.env, gen)
-        # a scripted guide labels the states of an imitating group (train.imitate)
+        # a scripted guide labels the states of an imitating group (train.imitate), as its
+        # transitions go into the replay (one call per collector batch); with `against`,
+        # the states of the games against the named opponents only
         self._imitate = {g: imitate_config(i, f"train.imitate.{g}")
                          for g, i in to_plain(c.train.imitate).items()}
+        self._guides = {}
+        self._guide_games: dict[str, tuple[str, torch.Tensor]] = {}
         for g, i in self._imitate.items():
             self._check_learner("train.imitate", g, "imitation trains a learner's actor")
-            members[g] = guide_label(g, members[g], i, self.env)
+            self._guides[g] = scripted_player(g, i.policy, f"train.imitate.{g}.policy",
+                                              self.env).to(self.device)
+            if i.against is not None:
+                self._guide_games[g] = self._opponent_members(g, i.against)
         # a learner's actor pulled towards its own best policy by the panel (train.anchor);
         # the frozen copy that labels its minibatches exists once the panel has kept one
         self._anchor = {g: anchor_config(a, f"train.anchor.{g}")
@@ -820,9 +828,46 @@ class Trainer:
                   f"capture {row['capture_rate']:.2f}, escape {row['escape_rate']:.2f}",
                   flush=True)
 
+    def _opponent_members(self, g: str, names) -> tuple[str, torch.Tensor]:
+        """The other group and its mixture's members named in ``train.imitate.<g>.against``."""
+        where = f"train.imitate.{g}.against"
+        other = next(o for o in GROUPS if o != g)
+        play = self.opponents.groups.get(other) if self.opponents is not None else None
+        if play is None:
+            raise ValueError(f"{where}: the {other} play no mixture of opponents; give "
+                             f"train.play.{other} (docs/training.md#opponents) or drop {where}")
+        unknown = sorted(set(names) - set(play.names))
+        if unknown or not names:
+            raise ValueError(f"{where}={list(names)}: {f'unknown {unknown}; ' if unknown else ''}"
+                             f"name one or more of the {other}'s members in train.play."
+                             f"{other}: {', '.join(dict.fromkeys(play.names))}")
+        idx = [k for k, n in enumerate(play.names) if n in set(names)]
+        return other, torch.tensor(idx, dtype=torch.long, device=self.device)
+
+    def _guide_labels(self, batch, g: str, td) -> None:
+        """The guide's action at each stored state of ``g`` into ``td`` as ``(g,
+        "guide_action")``; with ``against``, ``(g, "guide_mask")`` (1 in the games against
+        the named opponents, where alone the guide is asked)."""
+        guide = self._guides[g]
+        flat = batch.reshape(-1)
+        shape = td.get((g, "action")).shape
+        if g not in self._guide_games:
+            label = guide(flat.select(*guide.in_keys)).get((g, "action"))
+        else:
+            other, idx = self._guide_games[g]
+            mine = torch.isin(flat.get(member_key(other)), idx)
+            label = flat.get((g, "action")).clone()  # (outside the named games: masked out)
+            rows = mine.nonzero().squeeze(-1)
+            if rows.numel():
+                label[rows] = guide(flat[rows].select(*guide.in_keys)).get((g, "action"))
+            td.set((g, "guide_mask"), mine.to(label.dtype).view(*shape[:-2], 1)
+                   .expand(shape[:-1]).clone())
+        td.set((g, "guide_action"), label.reshape(shape))
+
     def _transitions(self, batch, g: str):
-        extra = self.algos[g].extra_keys + (("guide_action",) if g in self._imitate else ())
-        td = group_transitions(batch, g, extra, flatten=False)
+        td = group_transitions(batch, g, self.algos[g].extra_keys, flatten=False)
+        if g in self._imitate:
+            self._guide_labels(batch, g, td)
         if g in self._residual:  # the learner's own action: the correction (docs/training.md#residual)
             base = batch.get((g, "base_action"))
             scale = self.algos[g].policy.scale
