@@ -17,12 +17,19 @@ it goes:
   comes closest; farther away, the intercept hunter.
 
 Writes ``bench/results/evasive_counter.json``: capture rate with its 95% Wilson interval,
-timeouts and mean steps to capture per hunter, ``--games`` games (500) at ``--jitter`` m (10;
-both players are deterministic, so at the fixed start every game is the same game).
+timeouts and mean steps to capture per hunter and evader, ``--games`` games (500) at
+``--jitter`` m (10; both players are deterministic, so at the fixed start every game is the
+same game). ``--evaders`` plays them against other scripted evaders too (the lookahead
+hunter expects a break turn the straight and potential-field evaders never make), and
+``--hunters`` takes lookahead variants planning against several evaders
+(docs/training.md#lookahead-guide-results).
 
 Usage::
 
     python bench/evasive_counter.py [--games 500] [--jitter 10]
+    python bench/evasive_counter.py --games 100 --evaders straight potential evasive \
+        --hunters intercept lookahead lookahead:evasive,straight,potential:max:3:15 \
+        --out bench/results/lookahead_variants.json
 """
 
 from __future__ import annotations
@@ -64,19 +71,35 @@ class BreakLeadHunter(InterceptHunters):
         return torch.where(d < self.break_radius, pred, aim)
 
 
-def play(name: str, games: int, jitter: float) -> dict:
+def make_hunters(name: str, env):
+    """``intercept``, ``break_lead``, ``lookahead``, or a lookahead variant
+    ``lookahead:<evaders>:<combine>:<steps>:<radius>`` (``lookahead:evasive,potential:max:3:15``:
+    planning against both, the worst case)."""
+    if name == "intercept":
+        return InterceptHunters.from_env(env)
+    if name == "break_lead":
+        return BreakLeadHunter.from_env(env)
+    if name == "lookahead":
+        return LookaheadHunters.from_env(env)
+    kind, evaders, combine, steps, radius = name.split(":")
+    if kind != "lookahead":
+        raise ValueError(f"--hunters {name!r}: intercept, break_lead, lookahead or "
+                         "lookahead:<evaders>:<combine>:<steps>:<radius>")
+    return LookaheadHunters.from_env(env, evaders=evaders.split(","), combine=combine,
+                                     steps=int(steps), radius=float(radius))
+
+
+def play(name: str, games: int, jitter: float, evader_name: str = "evasive") -> dict:
     env = AUVHuntEnv("A", num_envs=games, seed=0, start_jitter=jitter)
-    evader = EVADER_POLICIES["evasive"].from_env(env)
-    hunters = {"intercept": lambda: InterceptHunters.from_env(env),
-               "break_lead": lambda: BreakLeadHunter.from_env(env),
-               "lookahead": lambda: LookaheadHunters.from_env(env)}[name]()
+    evader = EVADER_POLICIES[evader_name].from_env(env)
+    hunters = make_hunters(name, env)
     t0 = time.time()
     eps, _ = play_test_episodes(env, JointPolicy({"hunters": hunters, "evader": evader}),
                                 record=0)
     s = summarize(eps)
     n = len(eps)
     lo, hi = wilson_interval(round(s["capture_rate"] * n), n)
-    return {"hunters": name, "games": n, "start_jitter": jitter,
+    return {"hunters": name, "evader": evader_name, "games": n, "start_jitter": jitter,
             "capture_rate": s["capture_rate"], "ci95": [lo, hi],
             "timeout_rate": s["timeout_rate"], "mean_steps_to_capture": s["mean_steps_to_capture"],
             "seconds": round(time.time() - t0, 1)}
@@ -86,19 +109,24 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--games", type=int, default=500)
     p.add_argument("--jitter", type=float, default=10.0)
+    p.add_argument("--hunters", nargs="+", default=["intercept", "break_lead", "lookahead"],
+                   help="intercept, break_lead, lookahead, lookahead:<evaders>:<combine>:"
+                        "<steps>:<radius>")
+    p.add_argument("--evaders", nargs="+", default=["evasive"], choices=sorted(EVADER_POLICIES))
     p.add_argument("--out", default="bench/results/evasive_counter.json")
     args = p.parse_args()
     torch.set_num_threads(1)
     rows = []
-    for name in ("intercept", "break_lead", "lookahead"):
-        rows.append(play(name, args.games, args.jitter))
-        r = rows[-1]
-        print(f"{name:<11s} {100 * r['capture_rate']:5.1f}% [{100 * r['ci95'][0]:.1f}, "
-              f"{100 * r['ci95'][1]:.1f}]  timeouts {100 * r['timeout_rate']:.1f}%  "
-              f"({r['seconds']:.0f} s)", flush=True)
+    for name in args.hunters:
+        for evader in args.evaders:
+            rows.append(play(name, args.games, args.jitter, evader))
+            r = rows[-1]
+            print(f"{name:<11s} vs {evader:<9s} {100 * r['capture_rate']:5.1f}% "
+                  f"[{100 * r['ci95'][0]:.1f}, {100 * r['ci95'][1]:.1f}]  timeouts "
+                  f"{100 * r['timeout_rate']:.1f}%  ({r['seconds']:.0f} s)", flush=True)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps({"scenario": "A", "evader": "evasive", "rows": rows},
-                                         indent=2))
+    Path(args.out).write_text(json.dumps({"scenario": "A", "evaders": args.evaders,
+                                          "rows": rows}, indent=2))
     print(f"wrote {args.out}")
 
 

@@ -398,6 +398,15 @@ def test_the_lookahead_hunter_intercepts_far_off_and_catches_the_evasive_evader_
     torch.testing.assert_close(plan[:, [0, 2, 3]], base[:, [0, 2, 3]])  # the others: too far
     with pytest.raises(ValueError, match="steps"):
         LookaheadHunters(steps=0)
+    with pytest.raises(ValueError, match="combine='min'"):
+        LookaheadHunters(combine="min")
+    with pytest.raises(ValueError, match="scripted evader are"):
+        LookaheadHunters.from_env(env, evaders=["evasiv"])
+    # planning against several evaders: each candidate scored by its worst case
+    both = LookaheadHunters.from_env(env, evaders=["evasive", "straight"])
+    assert [type(m).__name__ for m in both.models] == ["EvasiveEvader", "StraightToTargetEvader"]
+    worst = both(near.clone())["hunters", "action"]
+    assert set(worst[:, 1].flatten().tolist()) <= {-1.0, 0.0, 1.0}
     a = AUVHuntEnv("A", num_envs=1, seed=0)
     for name, caught in (("lookahead", True), ("intercept", False)):
         joint = JointPolicy({"hunters": SCRIPTED_POLICIES["hunters"][name].from_env(a),

@@ -20,8 +20,10 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 
 import torch
+from torch import nn
 
 from rcmac.envs.params import GameParams
 from rcmac.envs.physics import closest_approach
@@ -30,35 +32,47 @@ from rcmac.policies.scripted import EvasiveEvader, InterceptHunters, ScriptedPol
 
 
 class LookaheadHunters(InterceptHunters):
-    """Near the evader, the constant action whose ``horizon`` steps against the evader's rule
+    """Near the evader, the constant action whose ``steps`` steps against the evader's rule
     come closest to it; farther away, the intercept hunter.
 
     Args:
         limits, box: as :class:`~rcmac.policies.scripted.InterceptHunters`; its other
             arguments (``horizon``, ``terminal_radius``, the separation push) go in
             ``**intercept``.
-        model: the evader's rule the plan is played against (default: the evasive evader
-            with the default game's limits; :meth:`from_env` gives it the env's).
+        model: the evader's rule the plan is played against, or several (default: the
+            evasive evader with the default game's limits; :meth:`from_env` gives it the
+            env's).
+        combine: with several models, a candidate's score is the ``max`` (the worst case) or
+            the ``mean`` of its nearest approach against each.
         steps: how many steps each candidate action is held in the plan.
         radius: within this distance (m) of the evader a hunter plans; beyond it, intercepts.
     """
 
     def __init__(self, limits: VehicleLimits | None = None, box=GameParams().box, *,
-                 model: ScriptedPolicy | None = None, steps: int = 3, radius: float = 15.0,
-                 **intercept):
+                 model: ScriptedPolicy | Sequence[ScriptedPolicy] | None = None,
+                 combine: str = "max", steps: int = 3, radius: float = 15.0, **intercept):
         super().__init__(limits, box, **intercept)
         if steps < 1 or not radius > 0:
             raise ValueError(f"LookaheadHunters: steps={steps} must be >= 1 and radius={radius}"
                              " > 0")
-        self.model = model if model is not None else EvasiveEvader(box=box)
-        self.steps, self.radius = int(steps), float(radius)
+        if combine not in ("max", "mean"):
+            raise ValueError(f"LookaheadHunters: combine={combine!r}: max (the worst case over "
+                             "the models) or mean")
+        models = [EvasiveEvader(box=box)] if model is None else (
+            list(model) if isinstance(model, Sequence) else [model])
+        self.models = nn.ModuleList(models)
+        self.combine, self.steps, self.radius = combine, int(steps), float(radius)
         self.register_buffer("candidates", torch.tensor(
             list(itertools.product((-1.0, 0.0, 1.0), repeat=3))), persistent=False)
 
     @classmethod
-    def from_env(cls, env, **kwargs) -> LookaheadHunters:
-        """With the env's limits and box, planning against the evasive evader of ``env``."""
-        kwargs.setdefault("model", EvasiveEvader.from_env(env))
+    def from_env(cls, env, *, evaders: Sequence[str] | None = None, **kwargs) -> LookaheadHunters:
+        """With the env's limits and box, planning against the evasive evader of ``env``, or
+        against the scripted evaders named in ``evaders`` (``combine``: how)."""
+        from rcmac.policies.registry import scripted_player  # (the registry imports this module)
+
+        kwargs.setdefault("model", [scripted_player("evader", n, "LookaheadHunters evaders", env)
+                                    for n in (evaders or ("evasive",))])
         return super().from_env(env, **kwargs)
 
     def act(self, hunters: torch.Tensor, evader: torch.Tensor) -> torch.Tensor:
@@ -78,17 +92,26 @@ class LookaheadHunters(InterceptHunters):
             # hunter i tries each candidate while the others hold their intercept actions
             a_h = base.unsqueeze(-3).expand(*lead, c, n_h, 3).clone()
             a_h[..., i, :] = cand
-            h = hunters.unsqueeze(-3).expand(*lead, c, *hunters.shape[-2:])
-            e = evader.unsqueeze(-3).expand(*lead, c, *evader.shape[-2:])
-            nearest = torch.full((*lead, c), math.inf, dtype=base.dtype, device=base.device)
-            for t in range(self.steps):
-                a_e = self.model.act(h, e)
-                h2 = step_vehicles(h, a_h, self.limits, box)
-                e2 = step_vehicles(e, a_e, self.model.limits, box)
-                d = closest_approach(*(x[..., j, :3].movedim(-1, 0)
-                                       for x, j in ((h, i), (h2, i), (e, 0), (e2, 0))))
-                nearest = torch.minimum(nearest, d + 0.01 * t)  # sooner breaks a tie
-                h, e = h2, e2
-            pick = cand[nearest.argmin(-1)]  # [..., 3]
+            nearest = torch.stack([self._nearest(hunters, evader, a_h, i, m, box)
+                                   for m in self.models], -1)  # [..., c, models]
+            score = nearest.amax(-1) if self.combine == "max" else nearest.mean(-1)
+            pick = cand[score.argmin(-1)]  # [..., 3]
             out[..., i, :] = torch.where(near[..., i, None], pick, base[..., i, :])
         return out
+
+    def _nearest(self, hunters, evader, a_h, i: int, model, box) -> torch.Tensor:
+        """``[..., c]`` how close hunter ``i`` comes to the evader in ``steps`` steps of each
+        candidate (``a_h`` ``[..., c, n_h, 3]``, held) with ``model`` playing the evader."""
+        c = a_h.shape[-3]
+        h = hunters.unsqueeze(-3).expand(*hunters.shape[:-2], c, *hunters.shape[-2:])
+        e = evader.unsqueeze(-3).expand(*evader.shape[:-2], c, *evader.shape[-2:])
+        nearest = torch.full(h.shape[:-2], math.inf, dtype=a_h.dtype, device=a_h.device)
+        for t in range(self.steps):
+            a_e = model.act(h, e)
+            h2 = step_vehicles(h, a_h, self.limits, box)
+            e2 = step_vehicles(e, a_e, model.limits, box)
+            d = closest_approach(*(x[..., j, :3].movedim(-1, 0)
+                                   for x, j in ((h, i), (h2, i), (e, 0), (e2, 0))))
+            nearest = torch.minimum(nearest, d + 0.01 * t)  # sooner breaks a tie
+            h, e = h2, e2
+        return nearest
