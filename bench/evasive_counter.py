@@ -44,7 +44,13 @@ import torch
 from rcmac.envs.auv_hunt import AUVHuntEnv
 from rcmac.evaluation.evaluate import play_test_episodes
 from rcmac.evaluation.metrics import summarize, wilson_interval
-from rcmac.policies import EVADER_POLICIES, InterceptHunters, JointPolicy, LookaheadHunters
+from rcmac.policies import (
+    EVADER_POLICIES,
+    InterceptHunters,
+    JointPolicy,
+    LookaheadHunters,
+    scripted_player,
+)
 from rcmac.policies.scripted import velocity_of
 
 
@@ -85,8 +91,9 @@ def make_hunters(name: str, env):
     if kind != "lookahead":
         raise ValueError(f"--hunters {name!r}: intercept, break_lead, lookahead or "
                          "lookahead:<evaders>:<combine>:<steps>:<radius>")
-    return LookaheadHunters.from_env(env, evaders=evaders.split(","), combine=combine,
-                                     steps=int(steps), radius=float(radius))
+    models = [scripted_player("evader", n, f"--hunters {name}", env) for n in evaders.split(",")]
+    return LookaheadHunters.from_env(env, model=models, combine=combine, steps=int(steps),
+                                     radius=float(radius))
 
 
 def play(name: str, games: int, jitter: float, evader_name: str = "evasive") -> dict:

@@ -400,10 +400,9 @@ def test_the_lookahead_hunter_intercepts_far_off_and_catches_the_evasive_evader_
         LookaheadHunters(steps=0)
     with pytest.raises(ValueError, match="combine='min'"):
         LookaheadHunters(combine="min")
-    with pytest.raises(ValueError, match="scripted evader are"):
-        LookaheadHunters.from_env(env, evaders=["evasiv"])
     # planning against several evaders: each candidate scored by its worst case
-    both = LookaheadHunters.from_env(env, evaders=["evasive", "straight"])
+    both = LookaheadHunters.from_env(env, model=[EvasiveEvader.from_env(env),
+                                                 StraightToTargetEvader.from_env(env)])
     assert [type(m).__name__ for m in both.models] == ["EvasiveEvader", "StraightToTargetEvader"]
     worst = both(near.clone())["hunters", "action"]
     assert set(worst[:, 1].flatten().tolist()) <= {-1.0, 0.0, 1.0}

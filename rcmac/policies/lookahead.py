@@ -66,13 +66,11 @@ class LookaheadHunters(InterceptHunters):
             list(itertools.product((-1.0, 0.0, 1.0), repeat=3))), persistent=False)
 
     @classmethod
-    def from_env(cls, env, *, evaders: Sequence[str] | None = None, **kwargs) -> LookaheadHunters:
-        """With the env's limits and box, planning against the evasive evader of ``env``, or
-        against the scripted evaders named in ``evaders`` (``combine``: how)."""
-        from rcmac.policies.registry import scripted_player  # (the registry imports this module)
-
-        kwargs.setdefault("model", [scripted_player("evader", n, "LookaheadHunters evaders", env)
-                                    for n in (evaders or ("evasive",))])
+    def from_env(cls, env, **kwargs) -> LookaheadHunters:
+        """With the env's limits and box, planning against the evasive evader of ``env``
+        (``model``: other evaders to plan against, e.g. ``[EvasiveEvader.from_env(env),
+        StraightToTargetEvader.from_env(env)]``, and ``combine`` how)."""
+        kwargs.setdefault("model", EvasiveEvader.from_env(env))
         return super().from_env(env, **kwargs)
 
     def act(self, hunters: torch.Tensor, evader: torch.Tensor) -> torch.Tensor:
