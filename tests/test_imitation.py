@@ -205,8 +205,6 @@ def test_imitation_against_named_opponents_labels_and_pulls_at_their_games_alone
     off = moved["hunters", "guide_mask"] == 0
     moved["hunters", "guide_action"][off] = 1.0 - moved["hunters", "guide_action"][off]
     torch.testing.assert_close(hunters.imitation_terms(moved)["imitation_mse"], before)
-    on = sample.clone()
-    on["hunters", "guide_mask"] = torch.ones_like(on["hunters", "guide_mask"])
     a = hunters.imitation_action(sample).detach()
     sq = (a - sample["hunters", "guide_action"]).pow(2).sum(-1)
     m = sample["hunters", "guide_mask"]

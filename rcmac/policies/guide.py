@@ -1,5 +1,8 @@
-"""A scripted guide that labels every state a group meets with its own action, for the
-learner's imitation term (docs/training.md#imitation); the group's action is left as played.
+"""A scripted guide that labels every state a group meets with its own action as the group
+plays; the group's action is left as played. The trainer uses it for a residual learner's
+scripted base (docs/training.md#residual), which must be known while the game is played; the
+imitation term's labels (docs/training.md#imitation) are computed by the trainer as the
+transitions enter the replay, one call per collector batch.
 
 The labels are DAgger's (Ross, Gordon, Bagnell 2011): the guide's action at the states the
 learner's own games reach, not only at the guide's, so the learner is taught what to do

@@ -5,7 +5,7 @@ Neither the pursuit nor the intercept hunters catch the evasive evader in A: its
 across the hunter's line of approach near contact makes the faster hunter overshoot
 (:class:`~rcmac.policies.scripted.EvasiveEvader`). :class:`LookaheadHunters` knows that rule:
 within ``radius`` of the evader a hunter tries every one of the 27 corner-and-centre actions
-(each component -1, 0 or 1), holds it for ``horizon`` steps with the evader's rule played
+(each component -1, 0 or 1), holds it for ``steps`` steps with the evader's rule played
 against it through the game's own kinematics (:func:`rcmac.envs.steering.step_vehicles`, paper
 eq. 20-21), and takes the action whose path comes closest to the evader (the nearest point
 of each step's path, as contact is decided, docs/game.md#outcomes); farther away it is the

@@ -44,7 +44,7 @@ def make_scripted_policy(
     """Both groups scripted, by name, with the env's limits, box and target.
 
     ``hunters`` in ``"pursuit"``, ``"intercept"``, ``"lookahead"``; ``evader`` in ``"straight"``,
-    ``"potential"``; extra constructor arguments go in ``*_kwargs``.
+    ``"potential"``, ``"evasive"``; extra constructor arguments go in ``*_kwargs``.
     """
     for name, table in ((hunters, HUNTER_POLICIES), (evader, EVADER_POLICIES)):
         if name not in table:

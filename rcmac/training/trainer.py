@@ -841,7 +841,7 @@ class Trainer:
             raise ValueError(f"{where}={list(names)}: {f'unknown {unknown}; ' if unknown else ''}"
                              f"name one or more of the {other}'s members in train.play."
                              f"{other}: {', '.join(dict.fromkeys(play.names))}")
-        idx = [k for k, n in enumerate(play.names) if n in set(names)]
+        idx = [k for k, n in enumerate(play.names) if n in names]
         return other, torch.tensor(idx, dtype=torch.long, device=self.device)
 
     def _guide_labels(self, batch, g: str, td) -> None:
