@@ -7,6 +7,8 @@ tau: 0.005
 alpha_init: 0.2
 fixed_alpha: false
 target_entropy: auto   # -action_dim
+loc_penalty: 0.0       # > 0: pull the actor's pre-tanh mean back inside |loc| <= loc_penalty_beyond (docs/algorithm.md#loc-penalty)
+loc_penalty_beyond: 2.0
 num_cells: [256, 256]
 activation: relu
 share_params: true

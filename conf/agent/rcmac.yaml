@@ -7,6 +7,8 @@ beta: 1.0              # coefficient of log rho - log P
 alpha_init: 0.2        # entropy weight (tuned towards target_entropy unless fixed_alpha)
 fixed_alpha: false
 target_entropy: auto   # -action_dim
+loc_penalty: 0.0       # > 0: pull the actor's pre-tanh mean back inside |loc| <= loc_penalty_beyond (docs/algorithm.md#loc-penalty)
+loc_penalty_beyond: 2.0
 alpha_per_component: false  # true: one alpha per action component, each towards target_entropy / action_dim (docs/algorithm.md#alpha-per-component)
 rho_action: fresh      # fresh | buffer: a_i in J_rho
 competitor_mode: paper # paper | adversarial

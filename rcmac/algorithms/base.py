@@ -140,6 +140,22 @@ class Algorithm(nn.Module):
             out.update(loss_anchor=self.anchor_weight * mse, anchor_mse=mse.detach())
         return out
 
+    def actor_loc(self, batch: TensorDictBase) -> torch.Tensor:
+        """The actor's pre-tanh mean ``loc`` at the batch's states, ``[B, n_agents,
+        action_dim]``, with the gradient reaching the actor only (``loc_penalty``)."""
+        raise NotImplementedError(f"{self.name}: has no tanh-Gaussian actor")
+
+    def loc_terms(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        """``loss_loc = loc_penalty * mean sum_d relu(|loc_d| - loc_penalty_beyond)^2`` and
+        the share of components beyond, ``loc_beyond``, where ``loc_penalty`` is set
+        (docs/algorithm.md#loc-penalty); nothing where it is 0."""
+        weight = getattr(self.cfg, "loc_penalty", 0.0)
+        if not weight:
+            return {}
+        excess = (self.actor_loc(batch).abs() - self.cfg.loc_penalty_beyond).clamp_min(0.0)
+        return {"loss_loc": weight * excess.pow(2).sum(-1).mean(),
+                "loc_beyond": (excess > 0).float().mean().detach()}
+
     def scale_reward(self, batch: TensorDictBase) -> TensorDictBase:
         """The minibatch with its rewards times ``reward_scale`` (in place: a sampled batch is
         the learner's own copy, the replay is untouched)."""
@@ -274,12 +290,24 @@ class SoftLearnerConfig(LearnerConfig):
     alpha_init: float = 0.2
     fixed_alpha: bool = False
     target_entropy: Any = "auto"
+    # a pull on the actor's pre-tanh mean back inside |loc| <= loc_penalty_beyond
+    # (docs/algorithm.md#loc-penalty): loss_loc = loc_penalty * mean sum_d
+    # relu(|loc_d| - beyond)^2. Where tanh is flat (|loc| 4-8, a heading held at a full turn)
+    # the critic's gradient reaches loc times 1 - tanh^2 ~ 1e-3..1e-7, so the actor cannot
+    # learn to turn the other way; 0: off (the default)
+    loc_penalty: float = 0.0
+    loc_penalty_beyond: float = 2.0
 
     def __post_init__(self):
         super().__post_init__()
         if not self.alpha_init > 0:
             raise ValueError(f"alpha_init={self.alpha_init}: must be > 0")
         check_target_entropy(self.target_entropy)
+        if not self.loc_penalty >= 0:
+            raise ValueError(f"loc_penalty={self.loc_penalty}: must be >= 0 (0: off)")
+        if not self.loc_penalty_beyond >= 0:
+            raise ValueError(f"loc_penalty_beyond={self.loc_penalty_beyond}: must be >= 0, "
+                             "the |loc| (before the tanh) where the pull begins")
 
 
 def check_learner_config(cfg) -> None:

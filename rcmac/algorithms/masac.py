@@ -95,7 +95,10 @@ class MASAC(Algorithm):
         batch = self.scale_reward(batch)
         out = self.loss(batch)
         return self.gradient_step({**{k: out[k] for k in out.keys()},
-                                   **self.imitation_terms(batch)})
+                                   **self.imitation_terms(batch), **self.loc_terms(batch)})
+
+    def actor_loc(self, batch: TensorDictBase) -> torch.Tensor:
+        return self._actor_net(batch.get((self.spec.group, "observation")))[0]
 
     def deterministic_action(self, batch: TensorDictBase) -> torch.Tensor:
         loc, _ = self._actor_net(batch.get((self.spec.group, "observation")))

@@ -136,6 +136,7 @@ class RCMAC(Algorithm):
         batch = self.scale_reward(batch)
         out = dict(self.loss(batch, fused=True).items())  # one pi + Q pass for J_pi, J_rho
         out.update(self.imitation_terms(batch))
+        out.update(self.loc_terms(batch))
         if newest is not None and self.cfg.prior_window is not None:
             out["loss_prior"] = self.loss.prior_loss(  # J_P on the newest window
                 newest(self.cfg.prior_window, batch.shape[0]))
@@ -161,6 +162,14 @@ class RCMAC(Algorithm):
         with torch.no_grad():
             predicted = self._competitor.sample(obs, deterministic=rho_mean).action
         return self._actor.sample(obs, predicted, deterministic=not sampled).action
+
+    def actor_loc(self, batch: TensorDictBase) -> torch.Tensor:
+        """``loc_pi(o_i, â_-i)`` at a fresh draw ``â_-i`` of rho (detached), the input the
+        actor acts on in training games."""
+        obs = batch.get((self.spec.group, "observation"))
+        with torch.no_grad():
+            predicted = self._competitor.sample(obs).action
+        return self._actor(obs, predicted)[0]
 
     def critic_value(self, batch: TensorDictBase) -> torch.Tensor:
         """``min_k Q_k(s, a_i, a_-i)`` of the twin critics at the played ``a_-i``."""
