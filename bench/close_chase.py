@@ -5,7 +5,8 @@ it in most games or in almost none (docs/training.md#speed-ramp-results). This p
 checkpoint's hunters (sampled, as in the test games) against it at the fixed start and
 describes the steps spent within ``--near`` m of the evader: how many, at what speed, how
 often the heading action is at a full turn and always the same way, how much the depth
-action is used (docs/training.md#close-chase). One JSON line per run on stdout.
+action is used, and the size of the heading's pre-tanh mean there (docs/training.md#close-chase,
+docs/algorithm.md#loc-penalty). One JSON line per run on stdout.
 
 Usage::
 
@@ -33,8 +34,15 @@ def close_chase(run: str, games: int, near: float, checkpoint: str = "final.pt")
     cfg, algos, _ = load_algorithms(path)
     scenario = {**dict(cfg.scenario), "start_jitter": 0.0}
     env = make_env(cfg.env, scenario, num_envs=games, seed=1, compile_step=False)
-    policy = JointPolicy({"hunters": algos["hunters"].policy,
-                          "evader": EvasiveEvader.from_env(env)})
+    hunters = algos["hunters"].policy
+    policy = JointPolicy({"hunters": hunters, "evader": EvasiveEvader.from_env(env)})
+    # the actor's pre-tanh mean of each step (RCMAC's and MASAC's tanh-Gaussian actors):
+    # where |loc| is large the tanh is flat (docs/algorithm.md#loc-penalty)
+    seen_loc = []
+    actor = getattr(hunters, "actor", None)
+    hook = (actor.register_forward_hook(lambda m, i, out: seen_loc.append(out[0].detach()))
+            if isinstance(actor, torch.nn.Module) else None)
+    heading_loc = []
     td = env.reset()
     playing = torch.ones(games, dtype=torch.bool)
     captured = torch.zeros(games, dtype=torch.bool)
@@ -42,6 +50,7 @@ def close_chase(run: str, games: int, near: float, checkpoint: str = "final.pt")
     speed, turn, same_way, depth = [], [], [], []
     last_turn_sign = torch.zeros(games)
     for t in range(int(cfg.env.game.max_steps) + 1):
+        seen_loc.clear()
         td = policy(td)
         h = td["hunters", "eta"][:, 0]
         e = td["evader", "eta"][:, 0]
@@ -55,6 +64,8 @@ def close_chase(run: str, games: int, near: float, checkpoint: str = "final.pt")
             same_way.append((sign[close] == last_turn_sign[close]).float())
             depth.append(a[close, 1].abs())
             last_turn_sign = torch.where(close, sign, last_turn_sign)
+            if seen_loc:
+                heading_loc.append(seen_loc[-1].reshape(games, -1, a.shape[-1])[:, 0, 2][close])
         td = env.step(td)
         done = td["next", "done"].view(-1) & playing
         cap = done & (td["next", "outcome"].view(-1) == int(Outcome.CAPTURED))
@@ -64,9 +75,12 @@ def close_chase(run: str, games: int, near: float, checkpoint: str = "final.pt")
         if not bool(playing.any()):
             break
         td = td["next"]
+    if hook is not None:
+        hook.remove()
+
     def cat(xs):
         return (torch.cat(xs) if xs else torch.zeros(0))
-    v, tr, sw, dp = cat(speed), cat(turn), cat(same_way), cat(depth)
+    v, tr, sw, dp, hl = cat(speed), cat(turn), cat(same_way), cat(depth), cat(heading_loc)
     return {"run": str(run), "checkpoint": checkpoint, "games": games, "near_m": near,
             "captured": float(captured.float().mean()),
             "mean_steps_to_capture": (sum(steps_to_capture) / len(steps_to_capture)
@@ -76,7 +90,12 @@ def close_chase(run: str, games: int, near: float, checkpoint: str = "final.pt")
             "share_near_below_2ms": float((v < 2.0).float().mean()) if v.numel() else None,
             "share_near_full_turn": float(tr.mean()) if tr.numel() else None,
             "share_near_turn_same_way": float(sw.mean()) if sw.numel() else None,
-            "depth_action_near_mean_abs": float(dp.mean()) if dp.numel() else None}
+            "depth_action_near_mean_abs": float(dp.mean()) if dp.numel() else None,
+            # the heading's pre-tanh mean within `near` m: its median size, and how often it
+            # is beyond 3 (1 - tanh^2 < 0.01 there)
+            "heading_loc_near_median_abs": (float(hl.abs().median()) if hl.numel() else None),
+            "share_heading_loc_near_beyond_3": (float((hl.abs() > 3).float().mean())
+                                                if hl.numel() else None)}
 
 
 def main() -> None:
