@@ -26,6 +26,7 @@ learn_from: {}              # per group: start learning once this share of the b
 alternate: {}               # {period, start, until, order}: the teams take turns learning
 jump_start: {}              # per group: {policy, steps, until}: a scripted guide's first steps
 imitate: {}                 # per group: {policy, weight, until}: the actor imitates a scripted guide
+self_imitate: {}            # per group: {weight, size, against}: the actor imitates its own play in the games it won (docs/training.md#self-imitation)
 lr_decay: {}                # per group: {start, to}: its learning rates fall from start (a budget share) to to x lr
 anchor: {}                  # per group: {weight, margin, hold}: the actor pulled towards its best policy by the panel (best.pt)
 curriculum: {}              # per game parameter: {start, until} (docs/training.md#curriculum)

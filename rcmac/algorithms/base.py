@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torch import nn
 
@@ -113,6 +113,10 @@ class Algorithm(nn.Module):
         compares with the returns of played games."""
         raise NotImplementedError(f"{self.name}: has no critic")
 
+    #: the weight of the pull towards the group's own play in its won games
+    #: (``train.self_imitate``, docs/training.md#self-imitation); the trainer sets it
+    self_imitation_weight: float = 0.0
+
     #: the weight of the pull towards the panel's best policy (``train.anchor``,
     #: docs/training.md#anchor); the trainer sets it and labels the minibatch
     anchor_weight: float = 0.0
@@ -124,8 +128,12 @@ class Algorithm(nn.Module):
         (``train.imitate``; the mean over the states where ``(group, "guide_mask")`` is 1
         when the batch holds one); and ``loss_anchor = anchor_weight * mean sum_d (a_d - a_best_d)^2``
         (``a`` the :meth:`deterministic_action`) with ``anchor_mse``, where it holds the
-        best policy's actions ``(group, "anchor_action")`` (``train.anchor``); nothing where
-        it holds neither."""
+        best policy's actions ``(group, "anchor_action")`` (``train.anchor``); and
+        ``loss_self_imitation = self_imitation_weight * mean sum_d (a_d - a_played_d)^2``
+        (``a`` the :meth:`imitation_action` at the kept observations) with
+        ``self_imitation_mse``, where it holds steps of the group's won games
+        ``(group, "self_observation")`` and ``(group, "self_action")``
+        (``train.self_imitate``); nothing where it holds none of these."""
         out = {}
         label = batch.get((self.spec.group, "guide_action"), None)
         if label is not None:
@@ -134,6 +142,14 @@ class Algorithm(nn.Module):
             # (train.imitate's `against`: the mean over the labelled games' states alone)
             mse = sq.mean() if mask is None else (sq * mask).sum() / mask.sum().clamp_min(1.0)
             out.update(loss_imitation=self.imitation_weight * mse, imitation_mse=mse.detach())
+        own = batch.get((self.spec.group, "self_action"), None)
+        if own is not None:  # train.self_imitate: the group's own play in its won games
+            obs = batch.get((self.spec.group, "self_observation"))
+            kept = TensorDict({self.spec.group: TensorDict({"observation": obs}, obs.shape[:-1])},
+                              obs.shape[:1])
+            mse = (self.imitation_action(kept) - own).pow(2).sum(-1).mean()
+            out.update(loss_self_imitation=self.self_imitation_weight * mse,
+                       self_imitation_mse=mse.detach())
         best = batch.get((self.spec.group, "anchor_action"), None)
         if best is not None:
             mse = (self.deterministic_action(batch) - best).pow(2).sum(-1).mean()

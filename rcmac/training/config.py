@@ -102,6 +102,33 @@ class ImitateConfig:
 
 
 @dataclass
+class SelfImitateConfig:
+    """A group's actor also imitates its own play in the games it won (self-imitation
+    learning, Oh et al. 2018; docs/training.md#self-imitation): each won game's
+    observations and played actions go into a memory of the newest ``size`` such steps,
+    and every update adds ``weight * mean sum_d (a_d - a_played_d)^2`` on a minibatch drawn
+    from it (``a`` the action ``train.imitate`` pulls, the actor's mean by default).
+    ``against``: only the games against these members of the other group's ``train.play``
+    mixture (``current``, ``pool`` or a scripted player's name); None: every game."""
+
+    weight: float = 1.0
+    size: int = 50_000
+    against: list[str] | None = None
+
+    def __post_init__(self):
+        if self.against is not None:
+            if isinstance(self.against, str) or not all(isinstance(n, str)
+                                                        for n in self.against):
+                raise ValueError(f"against={self.against!r}: a list of opponent names, e.g. "
+                                 "[evasive]")
+            self.against = list(self.against)
+        if not (math.isfinite(self.weight) and self.weight > 0):
+            raise ValueError(f"weight={self.weight}: must be a finite number > 0")
+        if not (isinstance(self.size, int) and self.size >= 1):
+            raise ValueError(f"size={self.size}: the memory's steps, an integer >= 1")
+
+
+@dataclass
 class AnchorConfig:
     """A group's actor is pulled towards its own best policy so far (docs/training.md#anchor):
     the policy the fixed-opponent panel kept in ``checkpoints/best.pt``. Each update adds
@@ -241,6 +268,10 @@ def imitate_config(value, where: str) -> ImitateConfig:
     return _from_mapping(ImitateConfig, value, where)
 
 
+def self_imitate_config(value, where: str) -> SelfImitateConfig:
+    return _from_mapping(SelfImitateConfig, value, where)
+
+
 def lr_decay_config(value, where: str) -> LrDecayConfig:
     return _from_mapping(LrDecayConfig, value, where)
 
@@ -299,6 +330,9 @@ class TrainConfig:
     jump_start: dict[str, Any] = field(default_factory=dict)
     # per group: {policy, weight, until} (ImitateConfig): the actor imitates a scripted guide
     imitate: dict[str, Any] = field(default_factory=dict)
+    # a group imitates its own play in the games it won, e.g.
+    # {hunters: {weight: 1, against: [evasive]}} (docs/training.md#self-imitation)
+    self_imitate: dict[str, Any] = field(default_factory=dict)
     # per group: {start, to} (LrDecayConfig): the group's learning rates fall over the budget
     lr_decay: dict[str, Any] = field(default_factory=dict)
     # per group: {weight, margin, hold} (AnchorConfig): the actor pulled towards its best

@@ -52,6 +52,7 @@ from rcmac.training.config import (
     jump_start_config,
     lr_decay_config,
     play_config,
+    self_imitate_config,
 )
 from rcmac.training.curriculum import curriculum_stage
 from rcmac.training.logging import MetricsLogger
@@ -66,6 +67,7 @@ from rcmac.training.replay import (
     sample_newest,
 )
 from rcmac.training.rundir import claim_run_dir
+from rcmac.training.self_imitation import WonGames
 
 
 class TrainingInterrupted(RuntimeError):
@@ -182,6 +184,24 @@ class Trainer:
                                               self.env).to(self.device)
             if i.against is not None:
                 self._guide_games[g] = self._opponent_members(g, i.against)
+        # a learner's actor pulled towards its own play in the games it won
+        # (train.self_imitate): the won games' steps are kept as the games end
+        self._won: dict[str, WonGames] = {}
+        for g, si in to_plain(c.train.get("self_imitate") or {}).items():
+            si = self_imitate_config(si, f"train.self_imitate.{g}")
+            self._check_learner("train.self_imitate", g, "self-imitation trains a learner's "
+                                "actor")
+            if getattr(self.algos[g].cfg, "residual", None):
+                raise ValueError(f"train.self_imitate.{g}: the {g} learn a residual "
+                                 f"(algo.{g}.residual); self-imitation pulls a whole action")
+            games = (self._opponent_members(g, si.against, "train.self_imitate")
+                     if si.against is not None else None)
+            spec = self.env.full_action_spec[g, "action"].shape
+            self._won[g] = WonGames(
+                g, self.env.num_envs, int(c.env.game.max_steps),
+                tuple(self.env.observation_spec[g, "observation"].shape[-2:]),
+                tuple(spec[-2:]), si.size, games, self.device)
+            self.algos[g].self_imitation_weight = si.weight
         # a learner's actor pulled towards its own best policy by the panel (train.anchor);
         # the frozen copy that labels its minibatches exists once the panel has kept one
         self._anchor = {g: anchor_config(a, f"train.anchor.{g}")
@@ -284,6 +304,10 @@ class Trainer:
             **({"jump_start": (self._jump_state, self._load_jump_state)}
                if self.jump_starts else {}),
             **({"n_steps": self._held_steps_part(self.n_steps)} if self.n_steps else {}),
+            **({"self_imitation": (lambda: {g: w.state_dict() for g, w in self._won.items()},
+                                   lambda s: [w.load_state_dict(s[g])
+                                              for g, w in self._won.items()])}
+               if self._won else {}),
         }
 
     def _held_steps_part(self, holders: dict) -> tuple:
@@ -668,6 +692,8 @@ class Trainer:
         if episodes:
             self.logger.log_episodes([
                 {**asdict(e), "frames": self.counters["frames"]} for e in episodes])
+        for won in self._won.values():
+            won.record(batch)
         for g in self.learning:
             stored = self._transitions(batch, g)
             if stored.shape[0]:  # (n-step returns hold the first batches' steps back)
@@ -794,6 +820,8 @@ class Trainer:
                 algo, buf = self.algos[g], self.buffers[g]
                 newest = {"newest": partial(sample_newest, buf)} if algo.needs_newest else {}
                 batch = buf.sample()
+                if g in self._won and len(self._won[g]):  # its won games' steps
+                    self._won[g].label(batch)
                 if self.anchor_on(g):  # the best policy's actions (train.anchor)
                     with torch.no_grad():
                         batch.set((g, "anchor_action"),
@@ -828,9 +856,10 @@ class Trainer:
                   f"capture {row['capture_rate']:.2f}, escape {row['escape_rate']:.2f}",
                   flush=True)
 
-    def _opponent_members(self, g: str, names) -> tuple[str, torch.Tensor]:
-        """The other group and its mixture's members named in ``train.imitate.<g>.against``."""
-        where = f"train.imitate.{g}.against"
+    def _opponent_members(self, g: str, names, option: str = "train.imitate"
+                          ) -> tuple[str, torch.Tensor]:
+        """The other group and its mixture's members named in ``<option>.<g>.against``."""
+        where = f"{option}.{g}.against"
         other = next(o for o in GROUPS if o != g)
         play = self.opponents.groups.get(other) if self.opponents is not None else None
         if play is None:
@@ -897,6 +926,9 @@ class Trainer:
         row.update({k: torch.stack(list(v)).float().mean().item() for k, v in losses.items()})
         for g in self._imitate:
             row[f"{g}/imitation_weight"] = self.algos[g].imitation_weight
+        for g, won in self._won.items():
+            row[f"{g}/self_imitation_games"] = won.won_games
+            row[f"{g}/self_imitation_steps"] = len(won)
         for g in self._anchor:
             row[f"{g}/anchor_on"] = float(self.anchor_on(g))
         for g in self._lr_decay:
