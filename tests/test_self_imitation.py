@@ -47,6 +47,7 @@ def test_won_games_are_kept_whole_when_they_end_and_only_against_the_named_membe
     memory.record(_batch(0, [[R, C, R, R], [R, R, R, T], [R, R, R, R]],
                          [[2, 2, 2, 2], [2, 2, 2, 2], [0, 0, 0, 0]]))
     assert _kept(memory) == [0, 1] and memory.won_games == 1
+    assert memory.ready  # (min_games 1)
     # game 0's second game, caught against member 2 across the two batches: its 4 steps;
     # game 2 caught against member 0, not named: not kept
     memory.record(_batch(4, [[R, C, R, R], [R, R, R, R], [C, R, R, R]],
@@ -57,6 +58,27 @@ def test_won_games_are_kept_whole_when_they_end_and_only_against_the_named_membe
     every = WonGames("hunters", 3, 20, (1, 2), (1, 3), size=100)
     every.record(_batch(0, [[R, C, R, R], [R, R, R, R], [C, R, R, R]], [[0] * 4] * 3))
     assert sorted(_kept(every)) == [0, 1, 200]
+
+
+def test_the_pull_waits_for_min_games(tmp_path):
+    from rcmac.training.trainer import Trainer
+
+    R, C = RUNNING, CAPTURED
+    memory = WonGames("hunters", 3, 20, (1, 2), (1, 3), size=100, min_games=2)
+    memory.record(_batch(0, [[R, C, R, R], [R, R, R, R], [R, R, R, R]], [[0] * 4] * 3))
+    assert len(memory) == 2 and not memory.ready
+    memory.record(_batch(4, [[R, R, R, R], [C, R, R, R], [R, R, R, R]], [[0] * 4] * 3))
+    assert memory.ready
+    # in training: no pull (and no term in train.csv) before that many won games
+    overrides = [o for o in ALWAYS_CAUGHT if not o.startswith("+train.self_imitate")]
+    trainer = Trainer(compose_cfg(tmp_path, *overrides,
+                                  "+train.self_imitate.hunters={min_games: 100000}",
+                                  drop=("train.episodes",)))
+    trainer.train()
+    assert trainer._won["hunters"].won_games > 0 and not trainer._won["hunters"].ready
+    header = (tmp_path / "metrics" / "train.csv").read_text().splitlines()[0]
+    assert "hunters/self_imitation_games" in header
+    assert "hunters/self_imitation_mse" not in header
 
 
 def test_the_memory_keeps_the_newest_steps_and_a_state_continues_it():
@@ -86,6 +108,8 @@ def test_self_imitate_configs_are_checked(tmp_path):
         SelfImitateConfig(weight=0.0)
     with pytest.raises(ValueError, match="size=0"):
         SelfImitateConfig(size=0)
+    with pytest.raises(ValueError, match="min_games=0"):
+        SelfImitateConfig(min_games=0)
     with pytest.raises(ValueError, match="against='evasive'"):
         SelfImitateConfig(against="evasive")
     with pytest.raises(ValueError, match="does not learn"):

@@ -109,13 +109,20 @@ class SelfImitateConfig:
     and every update adds ``weight * mean sum_d (a_d - a_played_d)^2`` on a minibatch drawn
     from it (``a`` the action ``train.imitate`` pulls, the actor's mean by default).
     ``against``: only the games against these members of the other group's ``train.play``
-    mixture (``current``, ``pool`` or a scripted player's name); None: every game."""
+    mixture (``current``, ``pool`` or a scripted player's name); None: every game.
+    ``min_games``: the pull begins once the memory holds this many won games (a pull
+    towards one or two games' actions can pull the actor away from what it plays in the
+    others)."""
 
     weight: float = 1.0
     size: int = 50_000
     against: list[str] | None = None
+    min_games: int = 1  # the pull begins once this many won games are kept
 
     def __post_init__(self):
+        if not (isinstance(self.min_games, int) and self.min_games >= 1):
+            raise ValueError(f"min_games={self.min_games}: an integer >= 1, the won games "
+                             "kept before the pull begins")
         if self.against is not None:
             if isinstance(self.against, str) or not all(isinstance(n, str)
                                                         for n in self.against):

@@ -35,13 +35,15 @@ class WonGames:
             group played one of these members of its mixture (the root ``<other>_member``
             of the collector's batch); None: every game.
         device: where the memory lives.
+        min_games: :attr:`ready` once this many won games are kept.
     """
 
     def __init__(self, group: str, num_envs: int, max_steps: int,
                  observation_shape: tuple[int, ...], action_shape: tuple[int, ...],
                  size: int, games: tuple[str, torch.Tensor] | None = None,
-                 device: torch.device | str = "cpu"):
+                 device: torch.device | str = "cpu", min_games: int = 1):
         self.group, self.size, self.games = group, int(size), games
+        self.min_games = int(min_games)
         self.win = WINS[group]
         dev = torch.device(device)
         horizon = int(max_steps) + 1
@@ -54,6 +56,11 @@ class WonGames:
 
     def __len__(self) -> int:
         return self.filled
+
+    @property
+    def ready(self) -> bool:
+        """Enough won games kept (``min_games``) for the pull to begin."""
+        return self.won_games >= self.min_games and self.filled > 0
 
     def record(self, batch: TensorDictBase) -> None:
         """Take a ``[num_envs, T]`` collector batch: hold each game's steps, keep the won

@@ -200,7 +200,7 @@ class Trainer:
             self._won[g] = WonGames(
                 g, self.env.num_envs, int(c.env.game.max_steps),
                 tuple(self.env.observation_spec[g, "observation"].shape[-2:]),
-                tuple(spec[-2:]), si.size, games, self.device)
+                tuple(spec[-2:]), si.size, games, self.device, si.min_games)
             self.algos[g].self_imitation_weight = si.weight
         # a learner's actor pulled towards its own best policy by the panel (train.anchor);
         # the frozen copy that labels its minibatches exists once the panel has kept one
@@ -820,7 +820,7 @@ class Trainer:
                 algo, buf = self.algos[g], self.buffers[g]
                 newest = {"newest": partial(sample_newest, buf)} if algo.needs_newest else {}
                 batch = buf.sample()
-                if g in self._won and len(self._won[g]):  # its won games' steps
+                if g in self._won and self._won[g].ready:  # its won games' steps
                     self._won[g].label(batch)
                 if self.anchor_on(g):  # the best policy's actions (train.anchor)
                     with torch.no_grad():
