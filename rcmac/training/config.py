@@ -67,6 +67,16 @@ class JumpStartConfig:
             raise ValueError(f"until={self.until}: a share of the budget in (0, 1]")
 
 
+def _opponent_names(against) -> list[str] | None:
+    """``against`` of ``train.imitate`` and ``train.self_imitate``: None, or a list of the
+    other group's member names."""
+    if against is None:
+        return None
+    if isinstance(against, str) or not all(isinstance(n, str) for n in against):
+        raise ValueError(f"against={against!r}: a list of opponent names, e.g. [evasive]")
+    return list(against)
+
+
 @dataclass
 class ImitateConfig:
     """A group's actor also imitates a scripted guide (docs/training.md#imitation): the guide
@@ -86,12 +96,7 @@ class ImitateConfig:
     against: list[str] | None = None
 
     def __post_init__(self):
-        if self.against is not None:
-            if isinstance(self.against, str) or not all(isinstance(n, str)
-                                                        for n in self.against):
-                raise ValueError(f"against={self.against!r}: a list of opponent names, e.g. "
-                                 "[evasive]")
-            self.against = list(self.against)
+        self.against = _opponent_names(self.against)
         if not (math.isfinite(self.weight) and self.weight >= 0):
             raise ValueError(f"weight={self.weight}: must be a finite number >= 0")
         if not (math.isfinite(self.floor) and 0 <= self.floor <= self.weight):
@@ -123,12 +128,7 @@ class SelfImitateConfig:
         if not (isinstance(self.min_games, int) and self.min_games >= 1):
             raise ValueError(f"min_games={self.min_games}: an integer >= 1, the won games "
                              "kept before the pull begins")
-        if self.against is not None:
-            if isinstance(self.against, str) or not all(isinstance(n, str)
-                                                        for n in self.against):
-                raise ValueError(f"against={self.against!r}: a list of opponent names, e.g. "
-                                 "[evasive]")
-            self.against = list(self.against)
+        self.against = _opponent_names(self.against)
         if not (math.isfinite(self.weight) and self.weight > 0):
             raise ValueError(f"weight={self.weight}: must be a finite number > 0")
         if not (isinstance(self.size, int) and self.size >= 1):

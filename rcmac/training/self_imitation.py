@@ -17,6 +17,7 @@ import torch
 from tensordict import TensorDictBase
 
 from rcmac.envs import Outcome
+from rcmac.policies.mixture import member_key
 
 #: the outcome that counts as a won game, per group
 WINS = {"hunters": int(Outcome.CAPTURED), "evader": int(Outcome.ESCAPED)}
@@ -72,7 +73,7 @@ class WonGames:
         won = done & (batch.get(("next", "outcome")).reshape(n_env, steps) == self.win)
         if self.games is not None:
             other, idx = self.games
-            member = batch.get(f"{other}_member").reshape(n_env, steps)
+            member = batch.get(member_key(other)).reshape(n_env, steps)
             won &= torch.isin(member, idx.to(member.device))
         rows = torch.arange(n_env, device=obs.device)
         horizon = self._game_obs.shape[1]
