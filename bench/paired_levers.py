@@ -140,7 +140,7 @@ def report(label: str, r: dict) -> str:
         c = r["cells"].get(key)
         if c is None:
             continue
-        pairs = " ".join(f"{_pct(b)}>{_pct(x)}" for b, x in zip(c["base"], c["lever"],
+        pairs = " ".join(f"{_pct(b)}->{_pct(x)}" for b, x in zip(c["base"], c["lever"],
                                                                    strict=True))
         lo, hi = c["difference_ci95"]
         p = "-" if c["wilcoxon_p"] is None else f"{c['wilcoxon_p']:.2f}"
