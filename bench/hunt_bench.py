@@ -72,15 +72,23 @@ def run_record(run: Path) -> dict | None:
     }
 
 
+def capture_rates(record: dict) -> dict[str, float | None]:
+    """Every capture rate of one run record: ``test_vs_cotrained`` and ``WHICH:CELL`` of its
+    panel (``final:hunters_vs_evasive@0``, ...)."""
+    out = {"test_vs_cotrained": record["test_vs_cotrained"]["capture_rate"]}
+    for which, results in record["panel"].items():
+        for key, cell in results.items():
+            if isinstance(cell, dict) and "capture_rate" in cell:
+                out[f"{which}:{key}"] = cell["capture_rate"]
+    return out
+
+
 def aggregate(records: list[dict]) -> dict:
     """Mean over seeds of every rate, beside each seed's value."""
-    cells: dict[str, list] = {"test_vs_cotrained": [r["test_vs_cotrained"]["capture_rate"]
-                                                    for r in records]}
+    cells: dict[str, list] = {}
     for r in records:
-        for which, results in r["panel"].items():
-            for key, cell in results.items():
-                if isinstance(cell, dict) and "capture_rate" in cell:
-                    cells.setdefault(f"{which}:{key}", []).append(cell["capture_rate"])
+        for key, rate in capture_rates(r).items():
+            cells.setdefault(key, []).append(rate)
     out = {}
     for key, values in cells.items():
         vals = [v for v in values if v is not None]

@@ -31,7 +31,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from hunt_bench import run_record  # noqa: E402
+from hunt_bench import capture_rates, run_record  # noqa: E402
 
 from rcmac.evaluation.stats import json_safe, mean_ci  # noqa: E402
 
@@ -45,22 +45,13 @@ TARGETS = (
     ("final:hunters_vs_evasive@0", 0.95, True),
     ("final:evader_vs_intercept@0", 0.50, False),
 )
+TARGET_KEYS = [key for key, _, _ in TARGETS] + ["all"]
 # the cells printed (every cell goes into the JSON)
 SHOWN = ("test_vs_cotrained", "final:hunters_vs_straight@0", "final:hunters_vs_potential@0",
          "final:hunters_vs_potential@10", "final:hunters_vs_evasive@0",
          "final:hunters_vs_evasive@10", "best:hunters_vs_evasive@0",
          "final_mean:hunters_vs_evasive@10", "final:evader_vs_intercept@0",
          "final_mean:evader_vs_intercept@10")
-
-
-def cells(record: dict) -> dict[str, float]:
-    """Every capture rate of one run: ``test_vs_cotrained`` and ``WHICH:CELL`` of its panel."""
-    out = {"test_vs_cotrained": record["test_vs_cotrained"]["capture_rate"]}
-    for which, results in record["panel"].items():
-        for key, cell in results.items():
-            if isinstance(cell, dict) and cell.get("capture_rate") is not None:
-                out[f"{which}:{key}"] = cell["capture_rate"]
-    return out
 
 
 def arm(folder: Path) -> tuple[dict[int, dict], list[str]]:
@@ -77,7 +68,8 @@ def arm(folder: Path) -> tuple[dict[int, dict], list[str]]:
             raise SystemExit(f"{folder}: two runs with seed {rec['seed']} "
                              f"({runs[rec['seed']]['run']} and {run}); keep one per seed")
         runs[rec["seed"]] = {"run": str(run), "frames": rec["training_frames"],
-                             "cells": cells(rec)}
+                             "cells": {k: v for k, v in capture_rates(rec).items()
+                                       if v is not None}}
     return runs, left
 
 
@@ -123,7 +115,7 @@ def compare(base: dict[int, dict], lever: dict[int, dict]) -> dict:
     for name, runs in (("base", base), ("lever", lever)):
         met = [targets_met(runs[s]["cells"]) for s in seeds]
         result["targets"][name] = {k: sum(bool(m[k]) for m in met)
-                                   for k in [t[0] for t in TARGETS] + ["all"]}
+                                   for k in TARGET_KEYS}
         result["targets"][name]["per_seed_all"] = [m["all"] for m in met]
     return result
 
@@ -151,7 +143,7 @@ def report(label: str, r: dict) -> str:
     for name in ("base", "lever"):
         t = r["targets"][name]
         lines.append(f"  A targets met ({name}, of {n}): " + ", ".join(
-            f"{k} {t[k]}" for k in [x[0] for x in TARGETS] + ["all"]))
+            f"{k} {t[k]}" for k in TARGET_KEYS))
     return "\n".join(lines)
 
 
