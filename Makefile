@@ -8,11 +8,12 @@ STAMP  := $(VENV)/.installed
 
 install: $(STAMP)
 
-# Re-running is a no-op until pyproject.toml changes.
+# Re-running is a no-op until pyproject.toml changes. No pip cache: the venv is the only copy
+# of what is installed, so a clean clone needs the least disk.
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,all]'
+	$(PY) -m pip install --quiet --no-cache-dir -e '.[dev,all]'
 	@touch $(STAMP)
 
 # RCMAC on both sides in scenario A with the training recipe (about 12 min of training), then

@@ -15,10 +15,15 @@ Usage::
 
     python bench/paired_levers.py --base DIR --lever DIR [--label NAME]
         [--out bench/results/paired_levers.json]
+    python bench/paired_levers.py --base-row ROW --lever DIR [--hunt bench/results/hunt.json]
 
 ``DIR`` holds one ``rcmac-train`` run folder per seed (any names; the seed is read from
 each run's ``config.yaml``). Seeds missing from either arm, or whose run has no test
-results yet, are named and left out.
+results yet, are named and left out. ``--base-row`` / ``--lever-row`` take an arm from a
+row of ``bench/hunt_bench.py``'s JSON instead (its ``--label``): its runs are kept there,
+cells and all, so a lever can be judged against a baseline whose run folders are gone
+(on a frame budget with batch-scheduled snapshots and panels a run comes out the same
+again, so the saved row stands for it).
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from hunt_bench import capture_rates, run_record  # noqa: E402
 from rcmac.evaluation.stats import json_safe, mean_ci  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results" / "paired_levers.json"
+HUNT = Path(__file__).resolve().parent / "results" / "hunt.json"
 
 # scenario A's targets, final.pt sampled at the scenario's fixed start: (cell, bound, at least)
 TARGETS = (
@@ -54,23 +60,42 @@ SHOWN = ("test_vs_cotrained", "final:hunters_vs_straight@0", "final:hunters_vs_p
          "final_mean:evader_vs_intercept@10")
 
 
+def _by_seed(where: str, records) -> dict[int, dict]:
+    """Run records by seed: their cells and frames."""
+    runs = {}
+    for rec in records:
+        if rec["seed"] in runs:
+            raise SystemExit(f"{where}: two runs with seed {rec['seed']} "
+                             f"({runs[rec['seed']]['run']} and {rec['run']}); keep one per seed")
+        runs[rec["seed"]] = {"run": str(rec["run"]), "frames": rec["training_frames"],
+                             "cells": {k: v for k, v in capture_rates(rec).items()
+                                       if v is not None}}
+    return runs
+
+
 def arm(folder: Path) -> tuple[dict[int, dict], list[str]]:
     """The runs under ``folder`` by seed (their cells and frames), and those left out."""
     if not folder.is_dir():
         raise SystemExit(f"{folder}: no such folder (give the folder that holds the runs)")
-    runs, left = {}, []
+    records, left = [], []
     for run in sorted(p for p in folder.iterdir() if (p / "config.yaml").exists()):
         rec = run_record(run)
         if rec is None:
             left.append(f"{run} (no eval/summary.json yet)")
             continue
-        if rec["seed"] in runs:
-            raise SystemExit(f"{folder}: two runs with seed {rec['seed']} "
-                             f"({runs[rec['seed']]['run']} and {run}); keep one per seed")
-        runs[rec["seed"]] = {"run": str(run), "frames": rec["training_frames"],
-                             "cells": {k: v for k, v in capture_rates(rec).items()
-                                       if v is not None}}
-    return runs, left
+        records.append(rec)
+    return _by_seed(str(folder), records), left
+
+
+def saved_arm(hunt: Path, row: str) -> dict[int, dict]:
+    """The runs of row ``row`` of ``bench/hunt_bench.py``'s JSON ``hunt``, by seed."""
+    rows = json.loads(hunt.read_text()) if hunt.exists() else {}
+    if row not in rows:
+        close = [k for k in rows if row.lower() in k.lower()]
+        raise SystemExit(f"{hunt}: no row {row!r}"
+                         + (f"; rows containing it: {close}" if close else
+                            f" (it has {len(rows)} rows; bench/hunt_bench.py --label names them)"))
+    return _by_seed(f"{hunt} row {row!r}", rows[row]["runs"])
 
 
 def wilcoxon_p(diffs: list[float]) -> float | None:
@@ -149,16 +174,31 @@ def report(label: str, r: dict) -> str:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--base", type=Path, required=True, help="folder of the baseline's runs")
-    ap.add_argument("--lever", type=Path, required=True, help="folder of the lever's runs")
+    for side in ("base", "lever"):
+        who = "the baseline's" if side == "base" else "the lever's"
+        one = ap.add_mutually_exclusive_group(required=True)
+        one.add_argument(f"--{side}", type=Path, help=f"folder of {who} runs")
+        one.add_argument(f"--{side}-row", help=f"{who} runs from this row of --hunt")
+    ap.add_argument("--hunt", type=Path, default=HUNT,
+                    help="bench/hunt_bench.py's JSON, for --base-row and --lever-row")
     ap.add_argument("--label", default=None, help="name of the comparison in the JSON")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
-    base, left_b = arm(args.base)
-    lever, left_l = arm(args.lever)
+    arms, left, names = {}, [], {}
+    for side in ("base", "lever"):
+        folder, row = getattr(args, side), getattr(args, f"{side}_row")
+        if folder is not None:
+            arms[side], more = arm(folder)
+            left += more
+            names[side] = folder.name
+        else:
+            arms[side] = saved_arm(args.hunt, row)
+            names[side] = row
+    base, lever = arms["base"], arms["lever"]
     result = compare(base, lever)
-    result["base_dir"], result["lever_dir"] = str(args.base), str(args.lever)
-    label = args.label or f"{args.lever.name} vs {args.base.name}"
+    result["base_dir"] = str(args.base) if args.base else f"{args.hunt}: {args.base_row}"
+    result["lever_dir"] = str(args.lever) if args.lever else f"{args.hunt}: {args.lever_row}"
+    label = args.label or f"{names['lever']} vs {names['base']}"
     if not result["seeds"]:
         raise SystemExit(f"{label}: no seed has a finished run in both arms "
                          f"(base seeds {sorted(base)}, lever seeds {sorted(lever)})")
@@ -171,8 +211,8 @@ def main(argv=None) -> None:
         if seeds:
             print(f"  left out, no {('lever' if what == 'base' else 'base')} run: "
                   f"{what} seeds {seeds}")
-    for left in left_b + left_l:
-        print(f"  left out: {left}")
+    for one in left:
+        print(f"  left out: {one}")
     print(f"wrote {args.out}")
 
 

@@ -82,3 +82,33 @@ def test_refuses_two_runs_of_one_seed_and_no_pairs(tmp_path):
                   "--out", str(tmp_path / "o.json")])
     with pytest.raises(SystemExit, match="no such folder"):
         mod.main(["--base", str(tmp_path / "nope"), "--lever", str(tmp_path / "lever")])
+
+
+def test_an_arm_from_a_saved_hunt_bench_row(tmp_path, capsys):
+    """A baseline whose run folders are gone is read from bench/hunt_bench.py's JSON."""
+    mod = _module()
+    spec = importlib.util.spec_from_file_location("hunt_bench", ROOT / "bench" / "hunt_bench.py")
+    hunt_bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hunt_bench)
+    for seed, eva in ((1, 0.10), (2, 0.50)):
+        _run(tmp_path / "base" / f"s{seed}", seed, 1.0, eva, 0.2)
+        _run(tmp_path / "lever" / f"s{seed}", seed, 1.0, eva + 0.2, 0.2)
+    hunt = tmp_path / "hunt.json"
+    hunt_bench.main([str(tmp_path / "base" / "s1"), str(tmp_path / "base" / "s2"),
+                     "--label", "saved base", "--out", str(hunt)])
+    out = tmp_path / "paired.json"
+    mod.main(["--base", str(tmp_path / "base"), "--lever", str(tmp_path / "lever"),
+              "--label", "folders", "--out", str(out)])
+    mod.main(["--base-row", "saved base", "--hunt", str(hunt), "--lever",
+              str(tmp_path / "lever"), "--label", "row", "--out", str(out)])
+    r = json.loads(out.read_text())
+    assert r["row"]["cells"] == r["folders"]["cells"]
+    assert r["row"]["targets"] == r["folders"]["targets"]
+    assert r["row"]["cells"]["final:hunters_vs_evasive@0"]["base"] == [0.10, 0.50]
+    with pytest.raises(SystemExit, match="no row 'base'; rows containing it: \\['saved base'\\]"):
+        mod.main(["--base-row", "base", "--hunt", str(hunt), "--lever",
+                  str(tmp_path / "lever"), "--out", str(out)])
+    with pytest.raises(SystemExit):  # a folder and a row for one arm: argparse refuses
+        mod.main(["--base", str(tmp_path / "base"), "--base-row", "saved base",
+                  "--hunt", str(hunt), "--lever", str(tmp_path / "lever"), "--out", str(out)])
+    capsys.readouterr()
