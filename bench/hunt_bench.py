@@ -11,6 +11,7 @@ per group of runs the mean over seeds beside every seed's value.
 Usage::
 
     python bench/hunt_bench.py RUN_DIR... [--label NAME] [--out bench/results/hunt.json]
+    python bench/hunt_bench.py NEW_RUN_DIR... --label NAME --append   # more seeds in a row
 
 ``make bench-hunt`` trains the fixed-opponent case in A (hunters alone against the
 scripted evaders, RCMAC and MASAC, 3 seeds) and the self-play recipe, then calls this.
@@ -101,6 +102,9 @@ def main(argv=None) -> None:
     ap.add_argument("runs", nargs="+", type=Path)
     ap.add_argument("--label", default=None, help="name of this set of runs in the JSON")
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--append", action="store_true",
+                    help="add these runs to the label's saved row (kept: its runs from other "
+                         "folders, whose folders may be gone) instead of replacing it")
     args = ap.parse_args(argv)
     records, missing = [], []
     for run in args.runs:
@@ -112,6 +116,9 @@ def main(argv=None) -> None:
         groups.setdefault(key, []).append(r)
     result = _read(args.out) or {}
     for key, recs in groups.items():
+        if args.append:  # the saved row's runs, less those read again from their folders now
+            new = {r["run"] for r in recs}
+            recs[:0] = [r for r in result.get(key, {}).get("runs", []) if r["run"] not in new]
         result[key] = {"runs": recs, "summary": aggregate(recs)}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))

@@ -112,3 +112,27 @@ def test_an_arm_from_a_saved_hunt_bench_row(tmp_path, capsys):
         mod.main(["--base", str(tmp_path / "base"), "--base-row", "saved base",
                   "--hunt", str(hunt), "--lever", str(tmp_path / "lever"), "--out", str(out)])
     capsys.readouterr()
+
+
+def test_more_seeds_appended_to_a_saved_row(tmp_path, capsys):
+    """hunt_bench --append: a row grows by new seeds after its first runs' folders are gone."""
+    import shutil
+
+    spec = importlib.util.spec_from_file_location("hunt_bench", ROOT / "bench" / "hunt_bench.py")
+    hunt_bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hunt_bench)
+    hunt = tmp_path / "hunt.json"
+    _run(tmp_path / "s1", 1, 1.0, 0.10, 0.2)
+    hunt_bench.main([str(tmp_path / "s1"), "--label", "arm", "--out", str(hunt)])
+    shutil.rmtree(tmp_path / "s1")
+    _run(tmp_path / "s2", 2, 0.5, 0.30, 0.2)
+    for _ in range(2):  # the second time s2 is read again, not added twice
+        hunt_bench.main([str(tmp_path / "s2"), "--label", "arm", "--out", str(hunt),
+                         "--append"])
+    row = json.loads(hunt.read_text())["arm"]
+    assert [r["seed"] for r in row["runs"]] == [1, 2]
+    assert row["summary"]["final:hunters_vs_evasive@0"]["seeds"] == [0.10, 0.30]
+    assert row["summary"]["test_vs_cotrained"]["mean"] == pytest.approx(0.75)
+    hunt_bench.main([str(tmp_path / "s2"), "--label", "arm", "--out", str(hunt)])
+    assert [r["seed"] for r in json.loads(hunt.read_text())["arm"]["runs"]] == [2]  # replaced
+    capsys.readouterr()
