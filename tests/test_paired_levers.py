@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -12,9 +13,9 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _module():
-    spec = importlib.util.spec_from_file_location("paired_levers", ROOT / "bench" /
-                                                  "paired_levers.py")
+def _module(name: str = "paired_levers"):
+    """One of bench/'s scripts, loaded as a module."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "bench" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -87,9 +88,7 @@ def test_refuses_two_runs_of_one_seed_and_no_pairs(tmp_path):
 def test_an_arm_from_a_saved_hunt_bench_row(tmp_path, capsys):
     """A baseline whose run folders are gone is read from bench/hunt_bench.py's JSON."""
     mod = _module()
-    spec = importlib.util.spec_from_file_location("hunt_bench", ROOT / "bench" / "hunt_bench.py")
-    hunt_bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(hunt_bench)
+    hunt_bench = _module("hunt_bench")
     for seed, eva in ((1, 0.10), (2, 0.50)):
         _run(tmp_path / "base" / f"s{seed}", seed, 1.0, eva, 0.2)
         _run(tmp_path / "lever" / f"s{seed}", seed, 1.0, eva + 0.2, 0.2)
@@ -116,11 +115,7 @@ def test_an_arm_from_a_saved_hunt_bench_row(tmp_path, capsys):
 
 def test_more_seeds_appended_to_a_saved_row(tmp_path, capsys):
     """hunt_bench --append: a row grows by new seeds after its first runs' folders are gone."""
-    import shutil
-
-    spec = importlib.util.spec_from_file_location("hunt_bench", ROOT / "bench" / "hunt_bench.py")
-    hunt_bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(hunt_bench)
+    hunt_bench = _module("hunt_bench")
     hunt = tmp_path / "hunt.json"
     _run(tmp_path / "s1", 1, 1.0, 0.10, 0.2)
     hunt_bench.main([str(tmp_path / "s1"), "--label", "arm", "--out", str(hunt)])
