@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 from pathlib import Path
 
 import yaml
@@ -97,6 +98,12 @@ def aggregate(records: list[dict]) -> dict:
     return out
 
 
+def _same_folder(run: str) -> str:
+    """One spelling of a run folder, so `results/x/seed1/`, `./results/x/seed1` and its
+    absolute path are the same run (relative paths are read from the current directory)."""
+    return os.path.abspath(run)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path)
@@ -117,8 +124,9 @@ def main(argv=None) -> None:
     result = _read(args.out) or {}
     for key, recs in groups.items():
         if args.append:  # the saved row's runs, less those read again from their folders now
-            new = {r["run"] for r in recs}
-            recs[:0] = [r for r in result.get(key, {}).get("runs", []) if r["run"] not in new]
+            new = {_same_folder(r["run"]) for r in recs}
+            recs[:0] = [r for r in result.get(key, {}).get("runs", [])
+                        if _same_folder(r["run"]) not in new]
         result[key] = {"runs": recs, "summary": aggregate(recs)}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))

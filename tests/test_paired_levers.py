@@ -113,17 +113,18 @@ def test_an_arm_from_a_saved_hunt_bench_row(tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_more_seeds_appended_to_a_saved_row(tmp_path, capsys):
+def test_more_seeds_appended_to_a_saved_row(tmp_path, capsys, monkeypatch):
     """hunt_bench --append: a row grows by new seeds after its first runs' folders are gone."""
     hunt_bench = _module("hunt_bench")
     hunt = tmp_path / "hunt.json"
+    monkeypatch.chdir(tmp_path)
     _run(tmp_path / "s1", 1, 1.0, 0.10, 0.2)
     hunt_bench.main([str(tmp_path / "s1"), "--label", "arm", "--out", str(hunt)])
     shutil.rmtree(tmp_path / "s1")
     _run(tmp_path / "s2", 2, 0.5, 0.30, 0.2)
-    for _ in range(2):  # the second time s2 is read again, not added twice
-        hunt_bench.main([str(tmp_path / "s2"), "--label", "arm", "--out", str(hunt),
-                         "--append"])
+    # the second time s2 is read again, not added twice, though typed another way
+    for spelling in (str(tmp_path / "s2"), "./s2/"):
+        hunt_bench.main([spelling, "--label", "arm", "--out", str(hunt), "--append"])
     row = json.loads(hunt.read_text())["arm"]
     assert [r["seed"] for r in row["runs"]] == [1, 2]
     assert row["summary"]["final:hunters_vs_evasive@0"]["seeds"] == [0.10, 0.30]
