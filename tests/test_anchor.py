@@ -172,3 +172,30 @@ def test_make_trains_presets_hold_the_hunters_to_their_best_and_make_both_sides_
     assert trainer.algos["hunters"].anchor_weight == 10.0
     assert trainer.algos["evader"].anchor_weight == 0.0
     assert math.exp(float(trainer.algos["evader"].loss.log_alpha)) == pytest.approx(0.001)
+
+
+def test_the_anchor_comes_off_make_trains_command_and_nothing_else_does(tmp_path):
+    """``'~train.anchor.hunters'`` on ``make train``'s command line (docs/training.md#anchor,
+    the arm measured in #n-step-both-results): the hunters' pull is gone and every other
+    setting, their entropy target at -9 included, is ``make train``'s."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from rcmac.cli import CONF_DIR
+    from rcmac.training.trainer import Trainer
+
+    base = ["+preset=[make_train,hunt,evader_guided,anchored,evader_precise]", "algo=rcmac_hunt",
+            f"run_dir={tmp_path}", "algo.hunters.n_step=3", "algo.evader.n_step=2",
+            "++train.group_updates.hunters=12"]
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        anchored = compose("config", overrides=base)
+        free = compose("config", overrides=[*base, "~train.anchor.hunters"])
+    assert "hunters" in anchored.train.anchor and "hunters" not in free.train.anchor
+    anchored = OmegaConf.to_container(anchored)
+    del anchored["train"]["anchor"]["hunters"]
+    assert anchored == OmegaConf.to_container(free)
+    assert free.algo.hunters.target_entropy == -9.0
+    trainer = Trainer(free)
+    assert trainer.algos["hunters"].anchor_weight == 0.0 and not trainer._anchor
+    assert all(not trainer.anchor_on(g) for g in trainer.algos)
+    trainer.release_run_dir()
