@@ -16,11 +16,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --no-cache-dir -e '.[dev,all]'
 	@touch $(STAMP)
 
-# RCMAC on both sides in scenario A with the training recipe (about 12 min of training), then
+# RCMAC on both sides in scenario A with the training recipe (15 min of training), then
 # 500 test episodes and the fixed-opponent panel (every scripted opponent, 500 games per cell)
-# for final.pt and best.pt. The paper's rewards at the same size: rcmac-train +preset=make_train
+# for final.pt and best.pt. The paper's rewards at make_train's size (12 min): rcmac-train +preset=make_train
 train: install
-	$(VENV)/bin/rcmac-train '+preset=[make_train,hunt,evader_guided,anchored,evader_precise]' algo=rcmac_hunt
+	$(VENV)/bin/rcmac-train '+preset=[make_train,hunt,evader_guided,anchored,evader_sampled]' algo=rcmac_hunt train.max_minutes=15
 
 demo: install
 	$(VENV)/bin/rcmac-demo
@@ -59,7 +59,7 @@ bench-capture: install
 # learn alone against scripted evaders (the preset's mix: straight 70% of the games, potential
 # 20%, evasive 10%) with the recipe, RCMAC (rcmac_hunt) and MASAC, HUNT_SEEDS
 # seeds, HUNT_FRAMES frames each, two runs at a time on one thread each; then `make train`
-# (the self-play recipe, 12 minutes per seed). Every run's test and panel results, every seed shown: bench/results/hunt.json.
+# (the self-play recipe, 15 minutes per seed). Every run's test and panel results, every seed shown: bench/results/hunt.json.
 HUNT_DIR    ?= results/hunt
 HUNT_SEEDS  ?= 0,1,2
 HUNT_FRAMES ?= 400000
@@ -70,8 +70,8 @@ bench-hunt: install
 	$(HUNT) '+preset=[make_train,hunt]' agent@algo.hunters=rcmac_hunt,masac \
 	    agent@algo.evader=scripted algo.evader.policy=straight \
 	    hydra.sweep.dir=$(HUNT_DIR)/fixed_straight
-	$(HUNT) '+preset=[make_train,hunt,evader_guided,anchored,evader_precise]' algo=rcmac_hunt train.max_frames=null \
-	    train.max_minutes=12 hydra.sweep.dir=$(HUNT_DIR)/selfplay
+	$(HUNT) '+preset=[make_train,hunt,evader_guided,anchored,evader_sampled]' algo=rcmac_hunt train.max_frames=null \
+	    train.max_minutes=15 hydra.sweep.dir=$(HUNT_DIR)/selfplay
 	$(PY) bench/hunt_bench.py $(HUNT_DIR)/fixed_straight/* $(HUNT_DIR)/selfplay/*
 
 # The CUDA path (game + learning on the GPU) and its speed, on a machine with a GPU.

@@ -8,8 +8,9 @@
 # escaped; the noise was its actor's own, not its competitor model's
 # (bench/noise_sources.py). From the recipe's temperature, 0.01, the entropy first reached
 # -8 after 3.7-5.7 of the evader's 6 minutes of learning in `make train`; from 0.001, after
-# 0.1-0.4. Part of `make train`:
-#   rcmac-train '+preset=[make_train,hunt,evader_guided,anchored,evader_precise]' algo=rcmac_hunt
+# 0.1-0.4. Part of `make train` through `evader_sampled`, which also scores the evader's
+# pull on its draws and lowers the target to -12:
+#   rcmac-train '+preset=[make_train,hunt,evader_guided,anchored,evader_sampled]' algo=rcmac_hunt train.max_minutes=15
 algo:
   evader:
     target_entropy: -9.0
