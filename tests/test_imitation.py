@@ -226,20 +226,10 @@ def test_imitation_against_is_checked(tmp_path):
 
 
 def test_evader_sampled_pulls_the_evaders_own_draws_to_its_guide(tmp_path):
-    # +preset=evader_sampled (docs/training.md#evader-draws-15): evader_precise's temperature,
-    # the pull scored on the evader's own draws and its entropy target at -12; nothing else
-    # changes, and the pull's gradient reaches the evader actor's spread
-    from omegaconf import OmegaConf
-
+    # +preset=evader_sampled (docs/training.md#evader-draws-15): the pull's gradient reaches
+    # the evader actor's spread (which keys the preset changes, and only those, is checked on
+    # make train's command in tests/test_anchor.py)
     from rcmac.training.trainer import Trainer
-
-    presets = "+preset=[make_train,hunt,evader_guided,anchored,{}]"
-    precise = compose_cfg(tmp_path, presets.format("evader_precise"), "algo=rcmac_hunt")
-    sampled = compose_cfg(tmp_path, presets.format("evader_sampled"), "algo=rcmac_hunt")
-    assert precise.algo.evader.imitate_at == "rho_mean" and precise.algo.evader.alpha_init == 0.001
-    precise.algo.evader.imitate_at, precise.algo.evader.target_entropy = "sample", -12.0
-    assert OmegaConf.to_container(precise) == OmegaConf.to_container(sampled)
-    assert sampled.algo.hunters.imitate_at == "rho_mean"  # the hunters' pull is left as it was
 
     cfg = compose_cfg(tmp_path, "+preset=evader_sampled", "train.episodes=100000",
                       "train.max_frames=256", "train.batch_size=64",

@@ -4,7 +4,7 @@
 # panel once a panel has fallen more than 0.05 below it, and held there to the end (it
 # still follows every new best), with the hunters' entropy target at -9 (-3 per action
 # component), the pair measured together. Part of `make train`:
-#   rcmac-train '+preset=[make_train,hunt,evader_guided,anchored,evader_sampled]' algo=rcmac_hunt train.max_minutes=15
+#   its command: the Makefile's `train` target (docs/quickstart.md#train)
 train:
   anchor:
     hunters: {weight: 10.0, margin: 0.05, hold: true}

@@ -10,7 +10,7 @@
 # -8 after 3.7-5.7 of the evader's 6 minutes of learning in `make train`; from 0.001, after
 # 0.1-0.4. Part of `make train` through `evader_sampled`, which also scores the evader's
 # pull on its draws and lowers the target to -12:
-#   rcmac-train '+preset=[make_train,hunt,evader_guided,anchored,evader_sampled]' algo=rcmac_hunt train.max_minutes=15
+#   its command: the Makefile's `train` target (docs/quickstart.md#train)
 algo:
   evader:
     target_entropy: -9.0

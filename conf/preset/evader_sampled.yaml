@@ -8,7 +8,7 @@
 # its panel games began to escape within one or two minutes of its learning. With -9, the
 # target of `evader_precise`, SAC's entropy weight pushed the spread back up as the pull
 # weakened. Part of `make train`:
-#   rcmac-train '+preset=[make_train,hunt,evader_guided,anchored,evader_sampled]' algo=rcmac_hunt train.max_minutes=15
+#   its command: the Makefile's `train` target (docs/quickstart.md#train)
 defaults:
   - evader_precise
 algo:

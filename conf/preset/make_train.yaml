@@ -2,8 +2,8 @@
 # `make train`'s size: RCMAC on both sides in scenario A, about 12 minutes of training on a
 # 2-core CPU, then 500 test episodes against the co-trained opponent and the
 # fixed-opponent panel. Alone it keeps the paper's rewards and observations; `make train`
-# composes it with the recipe and 15 minutes: '+preset=[make_train,hunt,evader_guided,anchored,evader_sampled]'
-# algo=rcmac_hunt train.max_minutes=15. The evidence behind each value: docs/training.md.
+# composes it with the recipe and 15 minutes (the Makefile's `train` target,
+# docs/quickstart.md#train). The evidence behind each value: docs/training.md.
 defaults:
   - override /scenario: a
   - override /algo: rcmac
