@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 # 500 test episodes and the fixed-opponent panel (every scripted opponent, 500 games per cell)
 # for final.pt and best.pt. The paper's rewards at make_train's size (12 min): rcmac-train +preset=make_train
 train: install
-	$(VENV)/bin/rcmac-train '+preset=[make_train,hunt,evader_guided,anchored,evader_sampled]' algo=rcmac_hunt train.max_minutes=15
+	$(VENV)/bin/rcmac-train '+preset=[make_train,hunt,evader_guided,multistep,evader_sampled]' algo=rcmac_hunt train.max_minutes=15
 
 demo: install
 	$(VENV)/bin/rcmac-demo
@@ -70,7 +70,7 @@ bench-hunt: install
 	$(HUNT) '+preset=[make_train,hunt]' agent@algo.hunters=rcmac_hunt,masac \
 	    agent@algo.evader=scripted algo.evader.policy=straight \
 	    hydra.sweep.dir=$(HUNT_DIR)/fixed_straight
-	$(HUNT) '+preset=[make_train,hunt,evader_guided,anchored,evader_sampled]' algo=rcmac_hunt train.max_frames=null \
+	$(HUNT) '+preset=[make_train,hunt,evader_guided,multistep,evader_sampled]' algo=rcmac_hunt train.max_frames=null \
 	    train.max_minutes=15 hydra.sweep.dir=$(HUNT_DIR)/selfplay
 	$(PY) bench/hunt_bench.py $(HUNT_DIR)/fixed_straight/* $(HUNT_DIR)/selfplay/*
 

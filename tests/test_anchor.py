@@ -138,45 +138,6 @@ def test_hold_keeps_the_pull_on_after_the_first_fall_and_through_a_resume(tmp_pa
     assert again.anchor_on("hunters")
 
 
-def test_make_trains_presets_hold_the_hunters_to_their_best_and_make_both_sides_precise(tmp_path):
-    """``make train`` composes ``anchored`` (docs/training.md#anchor-results): the hunters'
-    pull with a margin, held, and their entropy target at -9; and ``evader_sampled``
-    (docs/training.md#evader-draws-15): the evader's pull on its own draws and its entropy
-    target at -12 from a temperature of 0.001; the evader has no anchor; 15 minutes."""
-    import math
-    from pathlib import Path
-
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
-
-    from rcmac.cli import CONF_DIR
-    from rcmac.training.trainer import Trainer
-
-    presets = "+preset=[make_train,hunt,evader_guided,anchored,evader_sampled]"
-    makefile = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
-    assert f"'{presets}' algo=rcmac_hunt train.max_minutes=15\n" in makefile
-    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
-        cfg = compose("config", overrides=[presets, "algo=rcmac_hunt", f"run_dir={tmp_path}"])
-        alone = compose("config", overrides=["+preset=[make_train,hunt,evader_guided,anchored]",
-                                             "algo=rcmac_hunt", f"run_dir={tmp_path}"])
-    # evader_sampled changes the evader's two entropy settings and where its pull is scored,
-    # and nothing else
-    assert alone.algo.evader.target_entropy == "auto" and alone.algo.evader.alpha_init == 0.01
-    assert alone.algo.evader.imitate_at == "rho_mean"
-    alone.algo.evader.target_entropy, alone.algo.evader.alpha_init = -12.0, 0.001
-    alone.algo.evader.imitate_at = "sample"
-    assert OmegaConf.to_container(alone) == OmegaConf.to_container(cfg)
-    train = TrainConfig(**{k: v for k, v in cfg.train.items()})
-    a = train.anchor["hunters"]
-    assert (a.weight, a.margin, a.hold) == (10.0, 0.05, True) and "evader" not in train.anchor
-    assert cfg.algo.hunters.target_entropy == -9.0 and cfg.algo.evader.target_entropy == -12.0
-    assert cfg.algo.evader.alpha_init == 0.001 and cfg.algo.hunters.alpha_init == 0.01
-    trainer = Trainer(cfg)
-    assert trainer.algos["hunters"].anchor_weight == 10.0
-    assert trainer.algos["evader"].anchor_weight == 0.0
-    assert math.exp(float(trainer.algos["evader"].loss.log_alpha)) == pytest.approx(0.001)
-
-
 def test_the_anchor_comes_off_make_trains_command_and_nothing_else_does(tmp_path):
     """``'~train.anchor.hunters'`` on the command of the arm measured in
     docs/training.md#n-step-both-results (``make train``'s presets as they were then, with

@@ -30,7 +30,9 @@ def test_make_trains_recipe_learns_hunters_that_catch_fixed_evaders(tmp_path):
     (docs/results.md#a-runs); with `anchored`, at these frames, final.pt caught them in 100%
     and 99.8-100% in 3 seeds of 3 (docs/training.md#anchor-results); with `evader_sampled`,
     in 15 minutes (0.60-0.64M frames), in 100% and 98.6-100% in 4 seeds of 4 (at the fixed
-    start and at 10 m, docs/training.md#evader-draws-15). Snapshots and panels
+    start and at 10 m, docs/training.md#evader-draws-15); with `multistep` in place of
+    `anchored`, in 15 minutes (0.45-0.48M frames), at the fixed start in 100% and 96.4-100%
+    in 4 seeds of 4 (docs/training.md#multistep-15). Snapshots and panels
     here are every so many batches instead
     of minutes, so the run is the same on a fast machine and a slow one (the pool of past
     snapshots is part of the evader's opponents)."""
@@ -39,7 +41,7 @@ def test_make_trains_recipe_learns_hunters_that_catch_fixed_evaders(tmp_path):
 
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         cfg = compose("config", overrides=[
-            "+preset=[make_train,hunt,evader_guided,anchored,evader_sampled]", "algo=rcmac_hunt",
+            "+preset=[make_train,hunt,evader_guided,multistep,evader_sampled]", "algo=rcmac_hunt",
             "train.max_minutes=null", "train.max_frames=480000", "train.num_threads=1",
             "train.progress=false", "train.panel_every_min=null",
             "train.panel_every_batches=150", "train.snapshot_every_min=null",

@@ -3,8 +3,8 @@
 # measured: #anchor-results): their actor is pulled back towards their best policy by the
 # panel once a panel has fallen more than 0.05 below it, and held there to the end (it
 # still follows every new best), with the hunters' entropy target at -9 (-3 per action
-# component), the pair measured together. Part of `make train`:
-#   its command: the Makefile's `train` target (docs/quickstart.md#train)
+# component), the pair measured together. Part of `make train` until `multistep` took its
+# place (docs/training.md#multistep-15).
 train:
   anchor:
     hunters: {weight: 10.0, margin: 0.05, hold: true}
