@@ -12,9 +12,11 @@ from rcmac.training.trainer import Trainer
 
 @pytest.mark.slow
 def test_hunters_learn_to_capture_in_scenario_a(tmp_path):
-    # the make-train preset on a 6-minute budget; its full run first captured at episode 65
+    # the make-train preset on a frame budget (a 6-minute one made 149k frames beside another
+    # test and never captured; alone it passed), so the run is the same under any load
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
-        cfg = compose("config", overrides=["+preset=make_train", "train.max_minutes=6",
+        cfg = compose("config", overrides=["+preset=make_train", "train.max_minutes=null",
+                                           "train.max_frames=250000", "seed=0",
                                            "train.progress=false", f"run_dir={tmp_path}"])
     summary = Trainer(cfg).train()
     assert summary["first_capture_episode"] is not None, json.dumps(summary)
