@@ -228,7 +228,7 @@ def test_imitation_against_is_checked(tmp_path):
 def test_evader_sampled_pulls_the_evaders_own_draws_to_its_guide(tmp_path):
     # +preset=evader_sampled (docs/training.md#evader-draws-15): the pull's gradient reaches
     # the evader actor's spread (which keys the preset changes, and only those, is checked on
-    # make train's command in tests/test_anchor.py)
+    # make train's command in tests/test_make_train.py)
     from rcmac.training.trainer import Trainer
 
     cfg = compose_cfg(tmp_path, "+preset=evader_sampled", "train.episodes=100000",
