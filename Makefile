@@ -19,8 +19,10 @@ $(STAMP): pyproject.toml
 # RCMAC on both sides in scenario A with the training recipe (15 min of training), then
 # 500 test episodes and the fixed-opponent panel (every scripted opponent, 500 games per cell)
 # for final.pt and best.pt. The paper's rewards at make_train's size (12 min): rcmac-train +preset=make_train
+# RECIPE is written once here; bench-hunt's self-play runs it too (docs/training.md#the-recipe).
+RECIPE := '+preset=[make_train,hunt,evader_guided,multistep,evader_sampled]' algo=rcmac_hunt
 train: install
-	$(VENV)/bin/rcmac-train '+preset=[make_train,hunt,evader_guided,multistep,evader_sampled]' algo=rcmac_hunt train.max_minutes=15
+	$(VENV)/bin/rcmac-train $(RECIPE) train.max_minutes=15
 
 demo: install
 	$(VENV)/bin/rcmac-demo
@@ -70,7 +72,7 @@ bench-hunt: install
 	$(HUNT) '+preset=[make_train,hunt]' agent@algo.hunters=rcmac_hunt,masac \
 	    agent@algo.evader=scripted algo.evader.policy=straight \
 	    hydra.sweep.dir=$(HUNT_DIR)/fixed_straight
-	$(HUNT) '+preset=[make_train,hunt,evader_guided,multistep,evader_sampled]' algo=rcmac_hunt train.max_frames=null \
+	$(HUNT) $(RECIPE) train.max_frames=null \
 	    train.max_minutes=15 hydra.sweep.dir=$(HUNT_DIR)/selfplay
 	$(PY) bench/hunt_bench.py $(HUNT_DIR)/fixed_straight/* $(HUNT_DIR)/selfplay/*
 

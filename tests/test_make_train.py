@@ -3,6 +3,8 @@ the presets docs/training.md names, and each preset changes what its page says a
 else."""
 
 import math
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -13,6 +15,15 @@ from rcmac.cli import CONF_DIR
 from rcmac.training.trainer import Trainer
 
 PRESETS = "+preset=[make_train,hunt,evader_guided,multistep,evader_sampled]"
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _make_commands(target):
+    """The commands `make TARGET` would run, continuation lines joined (`make -n` runs
+    nothing)."""
+    out = subprocess.run(["make", "-n", target], cwd=ROOT, capture_output=True, text=True,
+                         check=True).stdout
+    return out.replace("\\\n", " ").splitlines()
 
 
 def _compose(tmp_path, presets):
@@ -26,8 +37,6 @@ def test_make_train_runs_multistep_and_evader_sampled_for_15_minutes(tmp_path):
     -9, no anchor on either side; ``evader_sampled`` (docs/training.md#evader-draws-15):
     the evader's pull on its own draws, its entropy target at -12 from a temperature of
     0.001."""
-    makefile = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
-    assert f"'{PRESETS}' algo=rcmac_hunt train.max_minutes=15\n" in makefile
     cfg = _compose(tmp_path, PRESETS)
     plain = _compose(tmp_path, "+preset=[make_train,hunt,evader_guided]")
     h, e = plain.algo.hunters, plain.algo.evader
@@ -44,6 +53,18 @@ def test_make_train_runs_multistep_and_evader_sampled_for_15_minutes(tmp_path):
     assert trainer.algos["hunters"].anchor_weight == trainer.algos["evader"].anchor_weight == 0.0
     assert math.exp(float(trainer.algos["evader"].loss.log_alpha.detach())) == pytest.approx(0.001)
     assert math.exp(float(trainer.algos["hunters"].loss.log_alpha.detach())) == pytest.approx(0.01)
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs GNU make")
+def test_make_train_and_bench_hunt_run_the_recipe():
+    """`make train` runs the recipe for 15 minutes, and `make bench-hunt`'s self-play runs
+    the same recipe (the Makefile writes it once, as RECIPE)."""
+    recipe = f"'{PRESETS}' algo=rcmac_hunt"
+    train = [c for c in _make_commands("train") if "rcmac-train" in c]
+    assert len(train) == 1 and train[0].endswith(f"rcmac-train {recipe} train.max_minutes=15")
+    selfplay = [c for c in _make_commands("bench-hunt") if "selfplay" in c and "rcmac-train" in c]
+    assert len(selfplay) == 1 and f" {recipe} train.max_frames=null" in selfplay[0]
+    assert "train.max_minutes=15" in selfplay[0]
 
 
 def test_make_trains_old_command_is_the_same_but_for_the_anchor(tmp_path):
