@@ -8,6 +8,7 @@ from hydra import compose, initialize_config_dir
 
 from rcmac.cli import CONF_DIR
 from rcmac.training.trainer import Trainer
+from tests.test_make_train import PRESETS
 
 
 @pytest.mark.slow
@@ -43,7 +44,7 @@ def test_make_trains_recipe_learns_hunters_that_catch_fixed_evaders(tmp_path):
 
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         cfg = compose("config", overrides=[
-            "+preset=[make_train,hunt,evader_guided,multistep,evader_sampled]", "algo=rcmac_hunt",
+            PRESETS, "algo=rcmac_hunt",  # make train's (tests/test_make_train.py checks it)
             "train.max_minutes=null", "train.max_frames=480000", "train.num_threads=1",
             "train.progress=false", "train.panel_every_min=null",
             "train.panel_every_batches=150", "train.snapshot_every_min=null",
